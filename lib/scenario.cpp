@@ -104,6 +104,79 @@ void set_gravity(StaticData& st, double theta_deg, double g) {
   st.setup.gravity = {g * std::sin(th), 0.0, -g * std::cos(th)};
 }
 
+/// n spheres of radius rf with centres uniform at random in the slab zlo <= z <= zhi (periodic
+/// in x and y), then pushed apart pairwise in Jacobi sweeps over a cell grid until no two are
+/// closer than 2 rf. The result is liquid-like: nothing in it to order the settled packing.
+/// Overlap removal at these fractions (below ~0.55, far from jamming at 0.64) converges in a few
+/// hundred sweeps; the caps below only turn an impossible request into an error.
+std::vector<Vec3> random_fill(const Box& b, double zlo, double zhi, long n, double rf, Rng& rng) {
+  const double lx = b.length(0), ly = b.length(1), dz = zhi - zlo;
+  const double nu = static_cast<double>(n) * sphere_volume(rf) / (lx * ly * (dz + 2 * rf));
+  if (!(dz > 0) || nu > 0.55)
+    throw UsageError("chute: " + std::to_string(n) + " bulk particles do not fit at random below --lz (solid fraction " +
+                     std::to_string(nu) + " > 0.55): raise --lz");
+  std::vector<Vec3> x(static_cast<size_t>(n)), dx(static_cast<size_t>(n));
+  for (Vec3& p : x) p = {b.lo.x + lx * rng.uniform(), b.lo.y + ly * rng.uniform(), zlo + dz * rng.uniform()};
+  const double sigma = 2 * rf;
+  const int nc[3] = {std::max(1, static_cast<int>(lx / sigma)), std::max(1, static_cast<int>(ly / sigma)),
+                     std::max(1, static_cast<int>(dz / sigma))};
+  const double len[3] = {lx, ly, dz}, org[3] = {b.lo.x, b.lo.y, zlo};
+  std::vector<int> head(static_cast<size_t>(nc[0]) * nc[1] * nc[2]), next(x.size());
+  auto coord = [&](const Vec3& p, int k) { return std::min(nc[k] - 1, std::max(0, static_cast<int>((p[k] - org[k]) / len[k] * nc[k]))); };
+  // Neighbour cells along one axis, without repeats when the grid has fewer than 3 cells.
+  auto around = [&](int c, int k, int out[3]) {
+    int m = 0;
+    for (int d = -1; d <= 1; ++d) {
+      int v = c + d;
+      if (k < 2) v = (v + nc[k]) % nc[k];
+      else if (v < 0 || v >= nc[k]) continue;
+      bool seen = false;
+      for (int q = 0; q < m; ++q) seen |= out[q] == v;
+      if (!seen) out[m++] = v;
+    }
+    return m;
+  };
+  for (int sweep = 0;; ++sweep) {
+    if (sweep == 100000) throw UsageError("chute: the random fill did not converge: raise --lz");
+    std::fill(head.begin(), head.end(), -1);
+    for (size_t i = 0; i < x.size(); ++i) {
+      const size_t c = (static_cast<size_t>(coord(x[i], 2)) * nc[1] + coord(x[i], 1)) * nc[0] + coord(x[i], 0);
+      next[i] = head[c];
+      head[c] = static_cast<int>(i);
+    }
+    std::fill(dx.begin(), dx.end(), Vec3{});
+    bool overlap = false;
+    for (size_t i = 0; i < x.size(); ++i) {
+      int ax[3], ay[3], az[3];
+      const int mx = around(coord(x[i], 0), 0, ax), my = around(coord(x[i], 1), 1, ay), mz = around(coord(x[i], 2), 2, az);
+      for (int a = 0; a < mz; ++a)
+        for (int c = 0; c < my; ++c)
+          for (int e = 0; e < mx; ++e)
+            for (int j = head[(static_cast<size_t>(az[a]) * nc[1] + ay[c]) * nc[0] + ax[e]]; j >= 0; j = next[j]) {
+              if (static_cast<size_t>(j) <= i) continue;
+              Vec3 d = b.minimum_image(x[i] - x[j]);
+              double dist = norm(d);
+              if (dist >= sigma) continue;
+              overlap = true;
+              if (dist < 1e-12) {
+                d = {rng.normal(), rng.normal(), rng.normal()};
+                dist = norm(d);
+              }
+              // Each moves half the overlap plus 1 %, so a pair just separated stays separated.
+              const Vec3 push = d * (0.5 * (1.01 * sigma - dist) / dist);
+              dx[i] += push;
+              dx[static_cast<size_t>(j)] -= push;
+            }
+    }
+    if (!overlap) break;
+    for (size_t i = 0; i < x.size(); ++i) {
+      x[i] = b.wrap(x[i] + dx[i]);
+      x[i].z = std::min(zhi, std::max(zlo, x[i].z));
+    }
+  }
+  return x;
+}
+
 }  // namespace
 
 void replicate_x(int n, StaticData& st, Frame& f) {
@@ -332,38 +405,31 @@ void build_chute(const ScenarioOptions& o, StaticData& st, Frame& f) {
   const double r = 0.5 * o.d_bulk;
   long n_bulk = o.n_bulk > 0 ? o.n_bulk
                              : std::lround(o.nu_fill * o.height * o.lx * o.ly / sphere_volume(r));
-  // A loose simple-cubic lattice of spacing s when it fits in the box; otherwise layers of a
-  // triangular lattice (rows s apart, alternate rows shifted by half a cell), stacked straight
-  // on top of each other s apart: 15 % more spheres per layer, still columns that buckle and
-  // collapse into a disordered flow (a close-packed start would freeze into a crystal), which
-  // lets the paper's 9400 spheres start inside its 40-high box.
+  // A loose simple-cubic lattice of spacing s when it fits in the box. Otherwise a random
+  // liquid-like fill (random_fill): stacked close-packed layers would fit too, but they settle
+  // into a crystal that slides layer on layer and keeps accelerating (measured on the paper's
+  // chute: nu 0.64 with layers, v_x 9 at t = 114 and rising), so the flow never becomes the
+  // disordered dense flow the paper studies.
   const double s = o.d_bulk * (1 + o.lattice_gap);
   const double z0 = rb + rb + r + o.lattice_gap * o.d_bulk + 0.01;
-  int nx = static_cast<int>(o.lx / s), ny = static_cast<int>(o.ly / s);
+  const int nx = static_cast<int>(o.lx / s), ny = static_cast<int>(o.ly / s);
   if (nx < 1 || ny < 1) throw UsageError("chute: box smaller than one bulk particle");
-  bool triangular = false;
-  {
-    const long per_layer = static_cast<long>(nx) * ny;
-    const bool loose_fits = z0 + s * static_cast<double>((n_bulk + per_layer - 1) / per_layer - 1) + r <= o.lz;
-    const int rows = 2 * static_cast<int>(o.ly / (s * std::sqrt(3.0)));  // even, for the periodic shift
-    if (!loose_fits && rows >= 2 && o.lx / nx >= s) {
-      triangular = true;
-      ny = rows;
-    }
-  }
-  const double ax = o.lx / nx, ay = o.ly / ny;
+  const long per_layer = static_cast<long>(nx) * ny;
+  const bool loose_fits = z0 + s * static_cast<double>((n_bulk + per_layer - 1) / per_layer - 1) + r <= o.lz;
   std::vector<Vec3> lattice;
-  long placed = 0;
-  for (int layer = 0; placed < n_bulk; ++layer) {
-    const double z = z0 + layer * s;
-    if (z + r > o.lz) throw UsageError("chute: --lz " + std::to_string(o.lz) + " is too low for " + std::to_string(n_bulk) +
-                                       " bulk particles in the initial lattice (need about " + std::to_string(z + r) + ")");
-    for (int iy = 0; iy < ny && placed < n_bulk; ++iy)
-      for (int ix = 0; ix < nx && placed < n_bulk; ++ix) {
-        const double off = triangular ? 0.5 * (iy % 2) : 0.0;
-        lattice.push_back(st.setup.box.wrap(Vec3{(ix + 0.5 + off) * ax, (iy + 0.5) * ay, z}));
-        ++placed;
-      }
+  if (loose_fits) {
+    const double ax = o.lx / nx, ay = o.ly / ny;
+    long placed = 0;
+    for (int layer = 0; placed < n_bulk; ++layer) {
+      const double z = z0 + layer * s;
+      for (int iy = 0; iy < ny && placed < n_bulk; ++iy)
+        for (int ix = 0; ix < nx && placed < n_bulk; ++ix) {
+          lattice.push_back(st.setup.box.wrap(Vec3{(ix + 0.5) * ax, (iy + 0.5) * ay, z}));
+          ++placed;
+        }
+    }
+  } else {
+    lattice = random_fill(b, z0, o.lz - r - 0.01, n_bulk, r * (1 + o.lattice_gap), rng);
   }
   for (const Vec3& p : lattice) {
     st.particles.add(id++, r, mass_of(o.d_bulk), kBulk, false);

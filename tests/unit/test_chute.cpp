@@ -1,11 +1,13 @@
 // The chute scenario (lib/scenario.hpp): base coverage, overlap-free filling, intruder
 // insertion (fork), flow direction, flow height and the steady-state rule.
 #include "engine.hpp"
+#include "errors.hpp"
 #include "scenario.hpp"
 #include "units.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -88,6 +90,33 @@ TEST(Chute, FillingHasNoOverlapsAndTheRequestedCount) {
   EXPECT_EQ(static_cast<long>(nbulk), std::lround(o.nu_fill * o.height * o.lx * o.ly / sphere_volume(0.5)));
   EXPECT_GT(min_gap(st, f), 0.0);
   EXPECT_NO_THROW(validate_state(st, f, 0.0, "chute"));
+}
+
+// The paper's 9415 spheres do not fit a loose simple-cubic lattice under z = 40, so they start
+// from the random fill: no overlaps, inside the box, and no layers (a lattice would put whole
+// layers at ~40 heights; a liquid-like fill has a distinct height for every sphere except those
+// pushed flat against the bottom or top of the fill slab, measured 1.5 % of them).
+TEST(Chute, PaperFillIsRandomInsideTheBoxAndOverlapFree) {
+  StaticData st;
+  Frame f;
+  ScenarioOptions o;
+  o.lx = 30;
+  o.ly = 8.9;
+  o.lz = 40;
+  o.height = 32;
+  build_chute(o, st, f);
+  std::vector<double> z;
+  for (size_t i = 0; i < st.particles.size(); ++i)
+    if (st.particles.species[i] == kBulk) z.push_back(std::round(f.position[i].z * 1e6));
+  EXPECT_EQ(static_cast<long>(z.size()), 9415);
+  std::sort(z.begin(), z.end());
+  const auto distinct = std::unique(z.begin(), z.end()) - z.begin();
+  EXPECT_GT(static_cast<double>(distinct), 0.9 * static_cast<double>(z.size()));
+  EXPECT_GT(min_gap(st, f), 0.0);
+  EXPECT_NO_THROW(validate_state(st, f, 0.0, "chute"));
+  // Too many for the box at random is a usage error naming the remedy, not a hang.
+  o.height = 39;
+  EXPECT_THROW(build_chute(o, st, f), UsageError);
 }
 
 TEST(Chute, IntrudersReplaceTheBulkTheyOverlapAndForkKeepsTheRest) {
