@@ -64,7 +64,8 @@ std::string scenario_names();
 void build_scenario(const std::string& name, const ScenarioOptions& o, StaticData& st, Frame& f);
 
 /// The chute: a saturated random monolayer of fixed base spheres (random sequential addition
-/// in the slab 0 <= z <= d_base/2), a loose lattice of bulk spheres above it (simple cubic, or stacked triangular layers when that does not fit) with
+/// in the slab 0 <= z <= d_base/2), the bulk spheres above it (a loose simple-cubic lattice, or
+/// a random overlap-free fill when the lattice does not fit below lz) with
 /// small random velocities, and the intruders at (x, L_y/2, z_I), spread along x, with every
 /// bulk sphere they overlap removed.
 void build_chute(const ScenarioOptions& o, StaticData& st, Frame& f);
