@@ -18,3 +18,16 @@ $(VAL)/profiles.png: $(VAL)/validation.md pipelines/validation.gp
 .PHONY: validation
 validation: $(VAL)/validation.md $(VAL)/profiles.png
 	@echo "validation: $(VAL)/validation.md, $(VAL)/profiles.png"
+
+# make intruder-checks: from dem-run's own output, one run per size of CHECK_SIZES (replica 0,
+# the preset's k, mu_bi and angle): height against the anchor, downslope balance, and the two
+# estimates of F_c (docs/validation.md, pipelines/intruder_checks.py).
+CHECK_SIZES ?= 2.4 1
+CHECK_DECS := $(foreach s,$(CHECK_SIZES),$(call gs_run,$(s),$(MU_BI),$(SPRING_K),$(THETA),0)/dec.h5)
+
+$(VAL)/intruders.md: $(CHECK_DECS) pipelines/intruder_checks.py
+	@mkdir -p $(@D)
+	/usr/bin/python3 pipelines/intruder_checks.py $@ $(CHECK_DECS:.h5=.txt)
+
+.PHONY: intruder-checks
+intruder-checks: $(VAL)/intruders.md
