@@ -65,7 +65,7 @@ $(OUT)/bulk/th%.params: gs-always
 	@bash pipelines/stamp.sh $@ cfg=$(CFG_SUM) theta=$* t_end=$(T_BULK) fi=$(FRAME_INTERVAL)
 
 $(OUT)/bulk/th%.h5: $(OUT)/bulk/th%.params $(PRESET_CFG) | bin/dem-run
-	@bash pipelines/dem.sh $@ $< $(BULK_THREADS) --config $(PRESET_CFG) --scenario chute \
+	@GS_NEWER="$?" bash pipelines/dem.sh $@ $< $(BULK_THREADS) --config $(PRESET_CFG) --scenario chute \
 	  --theta $* --t-end $(T_BULK) --frame-interval $(FRAME_INTERVAL)
 
 # ---- intruder runs: the values of one run are target-specific variables of its directory.
@@ -91,7 +91,7 @@ $(OUT)/runs/%/params: gs-always
 
 # Fork the bulk (bulk file: the run's other prerequisite, set above), one intruder per height.
 $(OUT)/runs/%/run.h5: $(OUT)/runs/%/params $(PRESET_CFG) | bin/dem-run
-	@bash pipelines/dem.sh $@ $< $(RUN_THREADS) --config $(PRESET_CFG) \
+	@GS_NEWER="$?" bash pipelines/dem.sh $@ $< $(RUN_THREADS) --config $(PRESET_CFG) \
 	  --input $(OUT)/bulk/th$(RUN_TH).h5 --frame $(RUN_FRAME) \
 	  $(foreach z,$(Z_I),--insert $(RUN_S)$(,)$(z)$(,)$(RUN_K)) --mu-bi $(RUN_MB) --theta $(RUN_TH) \
 	  --t-end $(RUN_TEND) --frame-interval $(FRAME_INTERVAL)

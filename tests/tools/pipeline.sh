@@ -80,14 +80,21 @@ forks=$(grep -c '^+ exec bin/dem-run .*/runs/' "$TMP/n2.out"); bulks=$(grep -c '
 [ "$forks" -eq $(( $(wc -w <<< "$sizes") + 1 )) ] && [ "$bulks" -eq 0 ] && grep -q 'figure4.gp' "$TMP/n2.out" \
   && ok "RUN_TIME change re-runs the forks and the figure, not the bulk" \
   || not_ok "RUN_TIME change re-runs the forks and the figure, not the bulk (forks $forks, bulks $bulks)"
+# ... and a later end only extends the finished forks (pipelines/dem.sh), checked bitwise below.
+[ "$(grep -c '^+ exec bin/dem-run -q --resume .*/runs/.*--t-end' "$TMP/n2.out")" -eq "$forks" ] \
+  && ok "a later end extends the finished forks instead of redoing them" \
+  || { not_ok "a later end extends the finished forks instead of redoing them"; grep '^+ exec' "$TMP/n2.out" | head -3; }
 "${MK[@]}" -n figure4 THETA=25 > "$TMP/n3.out" 2>&1
 grep -q 'dem.sh .*/bulk/th25.h5' "$TMP/n3.out" && ok "another angle gets its own bulk" || not_ok "another angle gets its own bulk"
 
 # LAUNCH: every simulation goes through the launcher (a recording wrapper here).
 printf '#!/bin/sh\necho "$@" >> %s/launch.log\nexec "$@"\n' "$TMP" > "$TMP/launch.sh"; chmod +x "$TMP/launch.sh"
-"${MK[@]}" OUT="$TMP/out2" LAUNCH="$TMP/launch.sh" "$TMP/out2/runs/S1_mb0.5_k5_th24_r0/run.h5" > "$TMP/l.out" 2>&1
+"${MK[@]}" OUT="$TMP/out2" LAUNCH="$TMP/launch.sh" RUN_TIME=11 "$TMP/out2/runs/S1_mb0.5_k5_th24_r0/run.h5" > "$TMP/l.out" 2>&1
 [ "$(grep -c '^bin/dem-run' "$TMP/launch.log" 2>/dev/null)" -eq 2 ] && ok "LAUNCH wraps the bulk and the fork" \
   || { not_ok "LAUNCH wraps the bulk and the fork"; tail -5 "$TMP/l.out"; }
+# That fork ran to RUN_TIME=11 at once; the one above was made to 10 and extended to 11.
+check "an extended fork is bitwise the fork run at once to the same end" \
+  h5diff -q "$O/runs/S1_mb0.5_k5_th24_r0/run.h5" "$TMP/out2/runs/S1_mb0.5_k5_th24_r0/run.h5" /frames /frames
 
 # An unknown preset is refused before anything runs.
 if make -C "$ROOT" --no-print-directory PRESET=nosuch OUT="$TMP/out3" figure4 > "$TMP/e.out" 2>&1; then
