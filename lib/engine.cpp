@@ -14,6 +14,9 @@ namespace gs {
 
 namespace {
 
+constexpr int kBlock = 128;       ///< contacts per block of the vectorized kernel
+constexpr int kBlockFields = 23;  ///< result arrays per block (BlockField)
+
 std::string fmt(double v) {
   std::ostringstream s;
   s.precision(6);
@@ -166,6 +169,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
                        ") is not a neighbour pair; the frame is inconsistent");
     nl_.history(static_cast<size_t>(slot)) = swapped ? -c.spring[k] : c.spring[k];
   }
+  sync_pair_flags();
   if (start.force.empty()) {
     // Fresh start: forces of the initial state, springs not advanced (nothing has moved yet).
     compute_forces(true, 0.0);
@@ -191,6 +195,7 @@ void Engine::rebuild() {
   sort_spatially(old_to_new);
   nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &old_to_new);
   pair_constants();
+  sync_pair_flags();
   partition_rows();
 }
 
@@ -254,13 +259,24 @@ void Engine::pair_constants() {
   const size_t np = nl_.size();
   pair_mr_.resize(np);
   pair_type_.resize(np);
+  pair_i_.resize(np);
+  pair_img_.resize(np);
+  const uint8_t* img = nl_.image_data();
   const size_t ns = static_cast<size_t>(table_.n);
   for (size_t i = 0; i < n_; ++i)
     for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
       const size_t j = static_cast<size_t>(nl_.j(k));
+      pair_i_[k] = static_cast<int32_t>(i);
+      pair_img_[k] = img[k];
       pair_mr_[k] = reduced_mass(inv_m_[i], inv_m_[j]);
-      pair_type_[k] = static_cast<uint16_t>(static_cast<size_t>(species_[i]) * ns + static_cast<size_t>(species_[j]));
+      pair_type_[k] = static_cast<int32_t>(static_cast<size_t>(species_[i]) * ns + static_cast<size_t>(species_[j]));
     }
+}
+
+void Engine::sync_pair_flags() {
+  const size_t np = nl_.size();
+  pair_flag_.resize(np);
+  for (size_t k = 0; k < np; ++k) pair_flag_[k] = nl_.history(k) != Vec3{} ? 1 : 0;
 }
 
 void Engine::partition_rows() {
@@ -278,7 +294,139 @@ void Engine::partition_rows() {
     row_split_[t] = row;
   }
   row_split_[nthreads_] = n_;
+  tcidx_.resize(static_cast<size_t>(nthreads_));
+  tblock_.resize(static_cast<size_t>(nthreads_));
+  for (int t = 0; t < nthreads_; ++t) {
+    tcidx_[t].resize(nl_.begin(row_split_[t + 1]) - nl_.begin(row_split_[t]) + 1);
+    tblock_[t].resize(kBlockFields * kBlock);
+  }
 }
+
+namespace {
+
+// Results of the contact kernel for one block of contacts, one array of kBlock per field.
+enum BlockField {
+  bFnx, bFny, bFnz, bFtx, bFty, bFtz, bTix, bTiy, bTiz, bTjx, bTjy, bTjz,
+  bHx, bHy, bHz, bNx, bNy, bNz, bAi, bDelta, bDiss, bLoss, bElastic
+};
+
+/// Flags pass over the list pairs [k0, k1): 1 if touching; 2 if not touching but touching at
+/// the last evaluation (flag 1 before: the contact may have opened and hold a spring to drop);
+/// 0 otherwise.  Branch-free, vectorizable.  Only a pair flagged 1 at the last evaluation can
+/// hold a spring (sync_pair_flags() sets the flags from the springs after a rebuild or load).
+void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, const int32_t* img,
+                const Vec3* shift3, const Vec3* x3, const double* rad, uint8_t* flag) {
+  const double* S = &shift3[0].x;
+  const double* X = &x3[0].x;
+#pragma omp simd
+  for (size_t k = k0; k < k1; ++k) {
+    const int i3 = 3 * pi[k], j3 = 3 * pj[k], s3 = 3 * img[k];
+    const double dx = X[i3] - X[j3] + S[s3], dy = X[i3 + 1] - X[j3 + 1] + S[s3 + 1],
+                 dz = X[i3 + 2] - X[j3 + 2] + S[s3 + 2];
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    const double rs = rad[pi[k]] + rad[pj[k]];
+    const bool touch = r2 < rs * rs;
+    flag[k] = touch ? uint8_t{1} : (flag[k] == 1 ? uint8_t{2} : uint8_t{0});
+  }
+}
+
+/// The contact kernel over one block of compacted pairs kk[0, nb): everything of a contact
+/// that does not touch shared accumulators, vectorized across contacts.  It is
+/// linear_spring_dashpot() (contact_law.hpp) written out in scalars, operation for operation,
+/// so that the compiler can vectorize it; keep the two in step.  Opened pairs in the block
+/// produce values that the caller ignores.
+template <bool kConsistent>
+void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj, const int32_t* img,
+                   const Vec3* shift3, const Vec3* x3, const double* rad, const Vec3* v3, const Vec3* w3,
+                   const Vec3* vp3, const Vec3* wp3, const Vec3* hist3, const double* mr, const int32_t* type,
+                   const PairConstants* tab, double dt, double* out) {
+  const double* S = &shift3[0].x;
+  const double* X = &x3[0].x;
+  const double* V = &v3[0].x;
+  const double* W = &w3[0].x;
+  const double* VP = &vp3[0].x;
+  const double* WP = &wp3[0].x;
+  const double* H = &hist3[0].x;
+  const double* TAB = &tab[0].kn_per_mass;
+  constexpr int kTabStride = sizeof(PairConstants) / sizeof(double);
+  static_assert(sizeof(PairConstants) == 5 * sizeof(double), "PairConstants: five doubles");
+#pragma omp simd
+  for (int c = 0; c < nb; ++c) {
+    const int k = kk[c];
+    const int i3 = 3 * pi[k], j3 = 3 * pj[k], s3 = 3 * img[k], k3 = 3 * k;
+    const int t5 = kTabStride * type[k];
+    const double dx = X[i3] - X[j3] + S[s3], dy = X[i3 + 1] - X[j3 + 1] + S[s3 + 1],
+                 dz = X[i3 + 2] - X[j3 + 2] + S[s3 + 2];
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    const double ri = rad[pi[k]], rj = rad[pj[k]];
+    const double rs = ri + rj;
+    const double r = std::sqrt(r2);
+    const double inv_r = 1.0 / r;
+    const double nx = dx * inv_r, ny = dy * inv_r, nz = dz * inv_r;
+    const double delta = rs - r;
+    const double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
+    // vdisp = v_i - v_j - (ai w_i + aj w_j) x n
+    double ox = W[i3] * ai + W[j3] * aj, oy = W[i3 + 1] * ai + W[j3 + 1] * aj, oz = W[i3 + 2] * ai + W[j3 + 2] * aj;
+    const double vdx = V[i3] - V[j3] - (oy * nz - oz * ny);
+    const double vdy = V[i3 + 1] - V[j3 + 1] - (oz * nx - ox * nz);
+    const double vdz = V[i3 + 2] - V[j3 + 2] - (ox * ny - oy * nx);
+    double vwx = vdx, vwy = vdy, vwz = vdz;
+    if (kConsistent) {
+      ox = WP[i3] * ai + WP[j3] * aj; oy = WP[i3 + 1] * ai + WP[j3 + 1] * aj; oz = WP[i3 + 2] * ai + WP[j3 + 2] * aj;
+      vwx = VP[i3] - VP[j3] - (oy * nz - oz * ny);
+      vwy = VP[i3 + 1] - VP[j3 + 1] - (oz * nx - ox * nz);
+      vwz = VP[i3 + 2] - VP[j3 + 2] - (ox * ny - oy * nx);
+    }
+    // linear_spring_dashpot
+    const double m_r = mr[k];
+    const double kn = TAB[t5 + 0] * m_r;
+    const double gn = TAB[t5 + 1] * m_r;
+    const double kt = TAB[t5 + 2] * kn;
+    const double gt = TAB[t5 + 3] * gn;
+    const double mu = TAB[t5 + 4];
+    const double vn = vwx * nx + vwy * ny + vwz * nz;
+    const double vtx = vwx - nx * vn, vty = vwy - ny * vn, vtz = vwz - nz * vn;
+    const double vdn = vdx * nx + vdy * ny + vdz * nz;
+    const double vtdx = vdx - nx * vdn, vtdy = vdy - ny * vdn, vtdz = vdz - nz * vdn;
+    double hx = H[k3], hy = H[k3 + 1], hz = H[k3 + 2];
+    const double hn = hx * nx + hy * ny + hz * nz;
+    hx -= nx * hn; hy -= ny * hn; hz -= nz * hn;
+    const double e_t_old = 0.5 * kt * (hx * hx + hy * hy + hz * hz);
+    hx += vtdx * dt; hy += vtdy * dt; hz += vtdz * dt;
+    const double fn_mag = kn * delta - gn * vn;
+    const double fnx = nx * fn_mag, fny = ny * fn_mag, fnz = nz * fn_mag;
+    double ftx = hx * -kt - vtx * gt, fty = hy * -kt - vty * gt, ftz = hz * -kt - vtz * gt;
+    const double ft2 = ftx * ftx + fty * fty + ftz * ftz;
+    const double limit = mu * std::fabs(fn_mag);
+    const bool sliding = ft2 > limit * limit;
+    const double sc = limit / std::sqrt(ft2);
+    ftx = sliding ? ftx * sc : ftx;
+    fty = sliding ? fty * sc : fty;
+    ftz = sliding ? ftz * sc : ftz;
+    const bool reset = sliding && kt > 0;
+    const double m1kt = -1.0 / kt;
+    hx = reset ? (ftx + vtx * gt) * m1kt : hx;
+    hy = reset ? (fty + vty * gt) * m1kt : hy;
+    hz = reset ? (ftz + vtz * gt) * m1kt : hz;
+    const double e_t_new = 0.5 * kt * (hx * hx + hy * hy + hz * hz);
+    const double loss = -(ftx * vtdx + fty * vtdy + ftz * vtdz) * dt - (e_t_new - e_t_old);
+    // torque lever: tq = -(n x ft)
+    const double tqx = -(ny * ftz - nz * fty), tqy = -(nz * ftx - nx * ftz), tqz = -(nx * fty - ny * ftx);
+    out[bFnx * kBlock + c] = fnx; out[bFny * kBlock + c] = fny; out[bFnz * kBlock + c] = fnz;
+    out[bFtx * kBlock + c] = ftx; out[bFty * kBlock + c] = fty; out[bFtz * kBlock + c] = ftz;
+    out[bTix * kBlock + c] = tqx * ai; out[bTiy * kBlock + c] = tqy * ai; out[bTiz * kBlock + c] = tqz * ai;
+    out[bTjx * kBlock + c] = tqx * aj; out[bTjy * kBlock + c] = tqy * aj; out[bTjz * kBlock + c] = tqz * aj;
+    out[bHx * kBlock + c] = hx; out[bHy * kBlock + c] = hy; out[bHz * kBlock + c] = hz;
+    out[bNx * kBlock + c] = nx; out[bNy * kBlock + c] = ny; out[bNz * kBlock + c] = nz;
+    out[bAi * kBlock + c] = ai;
+    out[bDelta * kBlock + c] = delta;
+    out[bDiss * kBlock + c] = gn * vn * vn;
+    out[bLoss * kBlock + c] = loss;
+    out[bElastic * kBlock + c] = 0.5 * kn * delta * delta + e_t_new;
+  }
+}
+
+}  // namespace
 
 void Engine::compute_forces(bool record, double disp_dt) {
   const bool consistent = p_.variant == VerletVariant::consistent;
@@ -305,63 +453,83 @@ void Engine::compute_forces(bool record, double disp_dt) {
     double* tnc = ttrack_nc_[tid].data();
     for (size_t s = 0; s < ntrack; ++s) { tfn[s] = tft[s] = Vec3{}; tnc[s] = 0; }
 
-    for (size_t i = r0; i < r1; ++i) {
-      const Vec3 xi = x_[i];
-      const double ri = radius_[i];
-      for (size_t k = nl_.begin(i), ke = nl_.end(i); k < ke; ++k) {
-        const size_t j = static_cast<size_t>(nl_.j(k));
-        const Vec3 d = xi - x_[j] + nl_.shift(k);
-        const double r2 = norm2(d);
-        const double rs = ri + radius_[j];
-        Vec3& hist = nl_.history(k);
-        if (r2 >= rs * rs) {
-          if (hist != Vec3{}) {
-            // The contact opened: the energy left in its tangential spring is lost.
-            const PairConstants& pc = table_.c[pair_type_[k]];
-            sums.loss += 0.5 * pc.kt_over_kn * pc.kn_per_mass * pair_mr_[k] * norm2(hist);
-            hist = Vec3{};
-          }
+    const int32_t* pi = pair_i_.data();
+    const int32_t* pj = nl_.j_data();
+    const int32_t* img = pair_img_.data();
+    const Vec3* shift = nl_.shift_table();
+    Vec3* hist = nl_.history_data();
+    uint8_t* flag = pair_flag_.data();
+    const size_t k0 = nl_.begin(r0), k1 = nl_.begin(r1);
+
+    // 1. Which pairs touch (or have just opened), then their indices compacted in list order.
+    pair_flags(k0, k1, pi, pj, img, shift, x_.data(), radius_.data(), flag);
+    int32_t* cidx = tcidx_[tid].data();
+    size_t nc = 0;
+    for (size_t k = k0; k < k1; ++k) {
+      cidx[nc] = static_cast<int32_t>(k);
+      nc += flag[k] != 0;
+    }
+
+    // 2. Per block: the kernel vectorized across contacts, then the accumulation in list order
+    // (the same order of additions as a loop over the list, so sums do not depend on blocking).
+    double* out = tblock_[tid].data();
+    for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
+      const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
+      const int32_t* kk = cidx + b0;
+      if (consistent)
+        contact_block<true>(kk, nb, pi, pj, img, shift, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(),
+                            wp_.data(), hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
+      else
+        contact_block<false>(kk, nb, pi, pj, img, shift, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(),
+                             wp_.data(), hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
+      for (int c = 0; c < nb; ++c) {
+        const size_t k = static_cast<size_t>(kk[c]);
+        const size_t i = static_cast<size_t>(pi[k]), j = static_cast<size_t>(pj[k]);
+        if (flag[k] != 1) {
+          // The contact opened: the energy left in its tangential spring is lost.
+          if (hist[k] == Vec3{}) continue;
+          const PairConstants& pc = table_.c[pair_type_[k]];
+          sums.loss += 0.5 * pc.kt_over_kn * pc.kn_per_mass * pair_mr_[k] * norm2(hist[k]);
+          hist[k] = Vec3{};
           continue;
         }
-        const double r = std::sqrt(r2);
-        const Vec3 nrm = d * (1.0 / r);
-        const double delta = rs - r;
-        const double ai = ri - 0.5 * delta, aj = radius_[j] - 0.5 * delta;
-        const Vec3 vdisp = v_[i] - v_[j] - cross(ai * w_[i] + aj * w_[j], nrm);
-        const Vec3 vnow = consistent ? vp_[i] - vp_[j] - cross(ai * wp_[i] + aj * wp_[j], nrm) : vdisp;
-        const ContactForce cf =
-            linear_spring_dashpot(table_.c[pair_type_[k]], pair_mr_[k], delta, nrm, vdisp, vnow, disp_dt, hist);
-        const Vec3 fij = cf.fn + cf.ft;
-        const Vec3 tq = -cross(nrm, cf.ft);
+        const Vec3 fn{out[bFnx * kBlock + c], out[bFny * kBlock + c], out[bFnz * kBlock + c]};
+        const Vec3 ft{out[bFtx * kBlock + c], out[bFty * kBlock + c], out[bFtz * kBlock + c]};
+        const Vec3 fij = fn + ft;
         F[i] += fij;
-        T[i] += ai * tq;
+        T[i] += Vec3{out[bTix * kBlock + c], out[bTiy * kBlock + c], out[bTiz * kBlock + c]};
+        const Vec3 tqj{out[bTjx * kBlock + c], out[bTjy * kBlock + c], out[bTjz * kBlock + c]};
         if (j >= r0 && j < r1) {
           F[j] -= fij;
-          T[j] += aj * tq;
+          T[j] += tqj;
         } else {
           Fb[j] -= fij;
-          Tb[j] += aj * tq;
+          Tb[j] += tqj;
           lo = std::min(lo, j);
           hi = std::max(hi, j);
         }
-        sums.dissipation += cf.dissipation_power;
-        sums.loss += cf.tangential_loss;
+        hist[k] = Vec3{out[bHx * kBlock + c], out[bHy * kBlock + c], out[bHz * kBlock + c]};
+        sums.dissipation += out[bDiss * kBlock + c];
+        sums.loss += out[bLoss * kBlock + c];
         ++sums.contacts;
         if (record) {
-          sums.elastic += cf.elastic;
+          const Vec3 nrm{out[bNx * kBlock + c], out[bNy * kBlock + c], out[bNz * kBlock + c]};
+          const Vec3 d = x_[i] - x_[j] + shift[img[k]];
+          sums.elastic += out[bElastic * kBlock + c];
           rec.i.push_back(perm_[i]);
           rec.j.push_back(perm_[j]);
-          rec.force_normal.push_back(cf.fn);
-          rec.force_tangential.push_back(cf.ft);
-          rec.point.push_back(xi - ai * nrm);
+          rec.force_normal.push_back(fn);
+          rec.force_tangential.push_back(ft);
+          rec.point.push_back(x_[i] - out[bAi * kBlock + c] * nrm);
           rec.branch.push_back(-d);
-          rec.spring.push_back(hist);
-          rec.overlap.push_back(delta);
+          rec.spring.push_back(hist[k]);
+          rec.overlap.push_back(out[bDelta * kBlock + c]);
         }
+        if (ntrack == 0) continue;
         const int32_t ti = track_slot_[i], tj = track_slot_[j];
-        if ((ti | tj) >= 0 || ti >= 0 || tj >= 0) {
-          if (ti >= 0) { tfn[ti] += cf.fn; tft[ti] += cf.ft; tnc[ti] += 1; }
-          if (tj >= 0) { tfn[tj] -= cf.fn; tft[tj] -= cf.ft; tnc[tj] += 1; }
+        if (ti >= 0 || tj >= 0) {
+          if (ti >= 0) { tfn[ti] += fn; tft[ti] += ft; tnc[ti] += 1; }
+          if (tj >= 0) { tfn[tj] -= fn; tft[tj] -= ft; tnc[tj] += 1; }
         }
       }
     }
@@ -464,43 +632,117 @@ double parallel_sum(size_t n, int nthreads, std::vector<double>& part, const Bod
 }
 }  // namespace
 
+namespace {
+// The two kicks over particles [b, e), written in scalars with selects instead of branches so
+// that they vectorize (no conditional stores).  Fixed particles go through the same arithmetic:
+// their inverse mass and inertia are 0 and their velocities, forces and torques are exactly 0,
+// so they do not move (a coordinate -0.0 becomes +0.0, nothing else changes); their work is
+// selected away.  Return the external work of their half of the step.
+double kick_drift_range(size_t b, size_t e, double h, double dt, double gx, double gy, double gz,
+                        double* __restrict X, double* __restrict V, double* __restrict W, double* __restrict VP,
+                        double* __restrict WP, const double* __restrict F, const double* __restrict T,
+                        const double* __restrict im, const double* __restrict ii, const double* __restrict m,
+                        const double* __restrict fs, const double* __restrict sk) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  double work = 0;
+#pragma omp simd reduction(+ : work)
+  for (size_t i = b; i < e; ++i) {
+    const bool mv = im[i] != 0.0;  // inv_m_ is 0 exactly for fixed particles
+    const bool held = sk[i] == inf;
+    const double ax = F[3 * i] * im[i], ay = F[3 * i + 1] * im[i], az = F[3 * i + 2] * im[i];
+    const double vhx = V[3 * i] + h * ax, vhy = V[3 * i + 1] + h * ay;
+    double vhz = V[3 * i + 2] + h * az;
+    const double vpx = vhx + h * ax, vpy = vhy + h * ay;
+    double vpz = vhz + h * az;
+    vhz = held ? 0.0 : vhz;
+    vpz = held ? 0.0 : vpz;
+    const double dx = vhx * dt, dy = vhy * dt, dz = vhz * dt;
+    X[3 * i] = X[3 * i] + dx;
+    X[3 * i + 1] = X[3 * i + 1] + dy;
+    X[3 * i + 2] = X[3 * i + 2] + dz;
+    V[3 * i] = vhx;
+    V[3 * i + 1] = vhy;
+    V[3 * i + 2] = vhz;
+    VP[3 * i] = vpx;
+    VP[3 * i + 1] = vpy;
+    VP[3 * i + 2] = vpz;
+    const double alx = T[3 * i] * ii[i], aly = T[3 * i + 1] * ii[i], alz = T[3 * i + 2] * ii[i];
+    const double wx = W[3 * i] + h * alx, wy = W[3 * i + 1] + h * aly, wz = W[3 * i + 2] + h * alz;
+    W[3 * i] = wx;
+    W[3 * i + 1] = wy;
+    W[3 * i + 2] = wz;
+    WP[3 * i] = wx + h * alx;
+    WP[3 * i + 1] = wy + h * aly;
+    WP[3 * i + 2] = wz + h * alz;
+    // Work of gravity and the spring over the step, trapezoidal: the old-force half here.
+    const double wk = 0.5 * ((gx * m[i]) * dx + (gy * m[i]) * dy + (gz * m[i]) * dz + fs[i] * dz);
+    work += mv ? wk : 0.0;
+  }
+  return work;
+}
+
+double final_kick_range(size_t b, size_t e, double h, double dt, double gx, double gy, double gz,
+                        double* __restrict V, double* __restrict W, const double* __restrict F,
+                        const double* __restrict T, const double* __restrict im, const double* __restrict ii,
+                        const double* __restrict m, const double* __restrict fs, const double* __restrict sk) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  double work = 0;
+#pragma omp simd reduction(+ : work)
+  for (size_t i = b; i < e; ++i) {
+    const bool mv = im[i] != 0.0;  // inv_m_ is 0 exactly for fixed particles
+    const bool held = sk[i] == inf;
+    // v_ still holds the half-step velocity
+    const double dx = V[3 * i] * dt, dy = V[3 * i + 1] * dt, dz = V[3 * i + 2] * dt;
+    const double wk = 0.5 * ((gx * m[i]) * dx + (gy * m[i]) * dy + (gz * m[i]) * dz + fs[i] * dz);
+    work += mv ? wk : 0.0;
+    const double vx = V[3 * i] + (h * F[3 * i]) * im[i], vy = V[3 * i + 1] + (h * F[3 * i + 1]) * im[i];
+    double vz = V[3 * i + 2] + (h * F[3 * i + 2]) * im[i];
+    vz = held ? 0.0 : vz;
+    V[3 * i] = vx;
+    V[3 * i + 1] = vy;
+    V[3 * i + 2] = vz;
+    W[3 * i] = W[3 * i] + (h * T[3 * i]) * ii[i];
+    W[3 * i + 1] = W[3 * i + 1] + (h * T[3 * i + 1]) * ii[i];
+    W[3 * i + 2] = W[3 * i + 2] + (h * T[3 * i + 2]) * ii[i];
+  }
+  return work;
+}
+}  // namespace
+
 void Engine::kick_drift() {
-  const double h = 0.5 * dt_;
-  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [&](size_t b, size_t e) {
-    double work = 0;
-    for (size_t i = b; i < e; ++i) {
-      if (fixed_[i]) continue;
-      const Vec3 a = f_[i] * inv_m_[i];
-      Vec3 vh = v_[i] + h * a;
-      Vec3 vp = vh + h * a;
-      if (std::isinf(spring_k_[i])) { vh.z = 0; vp.z = 0; }
-      const Vec3 dx = vh * dt_;
-      x_[i] += dx;
-      v_[i] = vh;
-      vp_[i] = vp;
-      const Vec3 al = t_[i] * inv_i_[i];
-      w_[i] += h * al;
-      wp_[i] = w_[i] + h * al;
-      // Work of gravity and the spring over the step, trapezoidal: the old-force half here.
-      work += 0.5 * (dot(mass_[i] * g_, dx) + fspring_[i] * dx.z);
-    }
-    return work;
+  const double h = 0.5 * dt_, dt = dt_;
+  const Vec3 g = g_;
+  double* X = &x_[0].x;
+  double* V = &v_[0].x;
+  double* W = &w_[0].x;
+  double* VP = &vp_[0].x;
+  double* WP = &wp_[0].x;
+  const double* F = &f_[0].x;
+  const double* T = &t_[0].x;
+  const double* im = inv_m_.data();
+  const double* ii = inv_i_.data();
+  const double* m = mass_.data();
+  const double* fs = fspring_.data();
+  const double* sk = spring_k_.data();
+  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [=](size_t b, size_t e) {
+    return kick_drift_range(b, e, h, dt, g.x, g.y, g.z, X, V, W, VP, WP, F, T, im, ii, m, fs, sk);
   });
 }
 
 void Engine::final_kick() {
-  const double h = 0.5 * dt_;
-  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [&](size_t b, size_t e) {
-    double work = 0;
-    for (size_t i = b; i < e; ++i) {
-      if (fixed_[i]) continue;
-      const Vec3 dx = v_[i] * dt_;  // v_ still holds the half-step velocity
-      work += 0.5 * (dot(mass_[i] * g_, dx) + fspring_[i] * dx.z);
-      v_[i] += h * f_[i] * inv_m_[i];
-      if (std::isinf(spring_k_[i])) v_[i].z = 0;
-      w_[i] += h * t_[i] * inv_i_[i];
-    }
-    return work;
+  const double h = 0.5 * dt_, dt = dt_;
+  const Vec3 g = g_;
+  double* V = &v_[0].x;
+  double* W = &w_[0].x;
+  const double* F = &f_[0].x;
+  const double* T = &t_[0].x;
+  const double* im = inv_m_.data();
+  const double* ii = inv_i_.data();
+  const double* m = mass_.data();
+  const double* fs = fspring_.data();
+  const double* sk = spring_k_.data();
+  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [=](size_t b, size_t e) {
+    return final_kick_range(b, e, h, dt, g.x, g.y, g.z, V, W, F, T, im, ii, m, fs, sk);
   });
   dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
   prev_dissipation_power_ = last_dissipation_power_;

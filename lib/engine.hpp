@@ -77,6 +77,7 @@ class Engine {
   void accumulate_series();
   void partition_rows();
   void pair_constants();
+  void sync_pair_flags();
   void sort_spatially(std::vector<int32_t>& old_to_new);
   std::vector<Vec3> unpermuted(const std::vector<Vec3>& a) const;
 
@@ -111,13 +112,18 @@ class Engine {
 
   NeighborList nl_;
   std::vector<double> pair_mr_;      ///< reduced mass of each list pair
-  std::vector<uint16_t> pair_type_;  ///< species-pair index into table_ of each list pair
+  std::vector<int32_t> pair_type_;   ///< species-pair index into table_ of each list pair
+  std::vector<int32_t> pair_img_;    ///< periodic image code of each list pair (int: gathers vectorize)
+  std::vector<int32_t> pair_i_;      ///< row particle of each list pair
+  std::vector<uint8_t> pair_flag_;   ///< per step: 1 touching, 2 touched at the last step but not now, 0 neither
   std::vector<size_t> row_split_;   ///< thread t handles rows [row_split_[t], row_split_[t+1])
 
   // per thread accumulators
   int nthreads_ = 1;
   std::vector<std::vector<Vec3>> tf_, tt_;
   std::vector<ContactList> tcontacts_;
+  std::vector<std::vector<int32_t>> tcidx_;   ///< per thread: its touching/opened pairs, in list order
+  std::vector<std::vector<double>> tblock_;   ///< per thread: kernel results of one block of contacts
   struct alignas(64) ThreadSums { double elastic = 0, dissipation = 0, loss = 0; size_t contacts = 0; };
   std::vector<ThreadSums> tsums_;
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to

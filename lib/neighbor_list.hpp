@@ -45,6 +45,12 @@ class NeighborList {
   /// Periodic shift to add to x_i - x_j for pair k.
   const Vec3& shift(size_t k) const { return shift_table_[image_[k]]; }
   Vec3& history(size_t k) { return history_[k]; }
+  /// Raw arrays for the force loop: partner j, periodic image code and spring of each pair,
+  /// and the 27 shifts the image codes index.
+  const int32_t* j_data() const { return j_.data(); }
+  const uint8_t* image_data() const { return image_.data(); }
+  Vec3* history_data() { return history_.data(); }
+  const Vec3* shift_table() const { return shift_table_; }
   const Vec3& history(size_t k) const { return history_[k]; }
   /// The pair slot of (i, j) in either order, or -1; second: whether the stored order is (j, i).
   long find(int32_t i, int32_t j, bool* swapped = nullptr) const;
