@@ -63,7 +63,9 @@ deps-ok: pipelines/deps.sh
 
 .PHONY: deps-ok
 
-# The version stamp is rebuilt only when the git revision changes.
+# The version stamp is rebuilt only when the git revision changes. Objects need it to exist
+# (order-only); only those that include it depend on it (through -MMD), so a commit does
+# not recompile everything.
 $(BUILD)/version.hpp: FORCE
 	@mkdir -p $(dir $@)
 	@echo '#pragma once' > $@.tmp
@@ -73,7 +75,7 @@ $(BUILD)/version.hpp: FORCE
 FORCE:
 .PHONY: FORCE
 
-$(BUILD)/lib/%.o: lib/%.cpp $(BUILD)/version.hpp | deps-ok
+$(BUILD)/lib/%.o: lib/%.cpp | $(BUILD)/version.hpp deps-ok
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) -I$(BUILD) $(CXXFLAGS) -c $< -o $@
 
@@ -81,7 +83,7 @@ $(LIB_A): $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(BUILD)/tools/%.o: tools/%.cpp $(BUILD)/version.hpp | deps-ok
+$(BUILD)/tools/%.o: tools/%.cpp | $(BUILD)/version.hpp deps-ok
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) -I$(BUILD) $(CXXFLAGS) -c $< -o $@
 
@@ -89,14 +91,14 @@ bin/%: $(BUILD)/tools/%/main.o $(LIB_A)
 	@mkdir -p bin
 	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS)
 
-$(BUILD)/tests/%.o: tests/unit/%.cpp $(BUILD)/version.hpp | deps-ok
+$(BUILD)/tests/%.o: tests/unit/%.cpp | $(BUILD)/version.hpp deps-ok
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) -I$(BUILD) $(CXXFLAGS) -c $< -o $@
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB_A)
 	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS) -lgtest -lgtest_main
 
-$(BUILD)/fixtures/%.o: tests/fixtures/%.cpp $(BUILD)/version.hpp | deps-ok
+$(BUILD)/fixtures/%.o: tests/fixtures/%.cpp | $(BUILD)/version.hpp deps-ok
 	@mkdir -p $(dir $@)
 	$(CXX) $(CPPFLAGS) -I$(BUILD) $(CXXFLAGS) -c $< -o $@
 
