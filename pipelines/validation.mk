@@ -5,9 +5,16 @@ include pipelines/runs.mk
 
 VAL := $(OUT)/validation
 
-$(VAL)/profile.h5: $(OUT)/bulk/th$(THETA).h5 | bin/cg-fields
+# VAL_T_MIN: start of the averaging window (default: the run's steady_time marker; a run that is
+# not steady by dem-run's rule has none, and then every frame is averaged, which
+# validation.md says).
+VAL_T_MIN ?=
+$(VAL)/window.params: gs-always
+	@bash pipelines/stamp.sh $@ t_min=$(VAL_T_MIN)
+
+$(VAL)/profile.h5: $(OUT)/bulk/th$(THETA).h5 $(VAL)/window.params | bin/cg-fields
 	@mkdir -p $(@D)
-	bin/cg-fields $< --species 0 -q -o $@ --text $(VAL)/profile.txt
+	bin/cg-fields $< --species 0 -q -o $@ --text $(VAL)/profile.txt $(if $(VAL_T_MIN),--t-min $(VAL_T_MIN))
 
 $(VAL)/validation.md: $(VAL)/profile.h5 $(OUT)/bulk/th$(THETA).h5 pipelines/validation.py
 	/usr/bin/python3 pipelines/validation.py $(OUT)/bulk/th$(THETA).h5 $(VAL)/profile.h5 $(VAL) $(PRESET)

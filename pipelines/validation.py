@@ -53,7 +53,11 @@ with open(outdir + "/validation.md", "w") as o:
     o.write(f"Written by pipelines/validation.py from {bulk} and {prof} (cg-fields, bulk species, "
             f"w = {att.get('w', 1)}, window t = {att.get('t_min')} .. {att.get('t_max')}).\n\n")
     o.write("| quantity | ours | paper / theory |\n| --- | --- | --- |\n")
-    o.write(f"| steady from (kinetic energy within +-10 %) | t = {steady:.0f} | |\n")
+    if math.isfinite(steady):
+        o.write(f"| steady from (kinetic energy within +-10 % of its late mean) | t = {steady:.0f} | |\n")
+    else:
+        o.write(f"| steady from (kinetic energy within +-10 % of its late mean) | not steady by that rule at t = {t[-1]:.0f} "
+                f"(kinetic energy per particle {ke[-1] / n_free:.3f}, {ke[len(ke) // 2] / n_free:.3f} at t = {t[len(t) // 2]:.0f}) | |\n")
     o.write(f"| flow height h (nu = half its bulk value) | {h:.2f} | 32 +- 0.5 (paper preset) |\n")
     o.write(f"| bulk solid fraction nu (0.2 h < z < 0.8 h) | {nu_b:.3f} | 0.577 |\n")
     o.write(f"| bulk inertial number I | {I_b:.3f} | 0.050 at 22 deg |\n")
