@@ -17,7 +17,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from figdata import read_table, run_params  # noqa: E402
+from figdata import RUN_RE, read_table  # noqa: E402
 
 
 def verdict(ok):
@@ -34,8 +34,9 @@ def main():
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for d in decs:
         rows, _, attrs = read_table(d)
-        p = run_params(d)
         run = os.path.basename(os.path.dirname(os.path.abspath(d)))
+        m = RUN_RE.match(run)  # a sweep run names its mu_bi; the checks run does not
+        mu_bi = f", mu_bi = {m['mb']}" if m else ""
         window = float(attrs.get("t_max", "nan")) - float(attrs.get("t_min", "nan"))
         for r in rows:
             S, zI = r["S"], r["z_anchor"]
@@ -53,7 +54,7 @@ def main():
             lines.append(f"| {run} | {S:g} | {zI:g} | {window:.0f} | {dz:+.3f} +- {ci:.3f} | "
                          f"{'yes' if r['mean_z_plateau'] else 'no'} | {exp} | {verdict(ok)} | "
                          f"{bal:+.4f} +- {bci:.4f} | {verdict(abs(bal) <= bci)} | {diff:+.4f} +- {dci:.4f} | {verdict(abs(diff) <= dci)} | "
-                         f"k = {p['k']:g}, mu_bi = {p['mu_bi']:g} |")
+                         f"k = {r['spring_k']:g}{mu_bi} |")
     text = "\n".join(lines) + "\n"
     tmp = out + ".partial"
     with open(tmp, "w") as f:

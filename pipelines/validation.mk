@@ -26,15 +26,40 @@ $(VAL)/profiles.png: $(VAL)/validation.md pipelines/validation.gp
 validation: $(VAL)/validation.md $(VAL)/profiles.png
 	@echo "validation: $(VAL)/validation.md, $(VAL)/profiles.png"
 
-# make intruder-checks: from dem-run's own output, one run per size of CHECK_SIZES (replica 0,
-# the preset's k, mu_bi and angle): height against the anchor, downslope balance, and the two
-# estimates of F_c (docs/validation.md, pipelines/intruder_checks.py).
+# make intruder-checks: from dem-run's own output. One run forked from the end of the preset's
+# bulk with intruders of both CHECK_SIZES at the two upper heights of Z_I (one per (S, z_I),
+# spread along x in that order, so that same-height ones are half a box apart), run CHECK_TIME further;
+# averages from RELAX after the fork. Then voro-nu, cg-fields (bulk species), forces-decompose,
+# and pipelines/intruder_checks.py: height against the anchor, downslope balance, and the two
+# estimates of F_c (docs/validation.md).
 CHECK_SIZES ?= 2.4 1
-CHECK_DECS := $(foreach s,$(CHECK_SIZES),$(call gs_run,$(s),$(MU_BI),$(SPRING_K),$(THETA),0)/dec.h5)
+CHECK_Z     ?= $(wordlist 2,3,$(Z_I))
+CHECK_TIME  ?= $(RUN_TIME)
+CHK := $(VAL)/checks
+CHECK_INSERT := $(foreach s,$(CHECK_SIZES),$(foreach z,$(CHECK_Z),--insert $(s)$(,)$(z)$(,)$(SPRING_K)))
+CHECK_TEND := $(call gs_calc,$(T_BULK) + $(CHECK_TIME))
+CHECK_TMIN := $(call gs_calc,$(T_BULK) + $(RELAX))
 
-$(VAL)/intruders.md: $(CHECK_DECS) pipelines/intruder_checks.py
-	@mkdir -p $(@D)
-	/usr/bin/python3 pipelines/intruder_checks.py $@ $(CHECK_DECS:.h5=.txt)
+$(CHK)/params: gs-always
+	@bash pipelines/stamp.sh $@ cfg=$(CFG_SUM) insert="$(CHECK_INSERT)" mu_bi=$(MU_BI) theta=$(THETA) \
+	  t_end=$(CHECK_TEND) fi=$(FRAME_INTERVAL)
+
+$(CHK)/run.h5: $(CHK)/params $(OUT)/bulk/th$(THETA).h5 $(PRESET_CFG) | bin/dem-run
+	@GS_NEWER="$?" bash pipelines/dem.sh $@ $< $(RUN_THREADS) --config $(PRESET_CFG) \
+	  --input $(OUT)/bulk/th$(THETA).h5 --frame -1 $(CHECK_INSERT) --mu-bi $(MU_BI) --theta $(THETA) \
+	  --t-end $(CHECK_TEND) --frame-interval $(FRAME_INTERVAL)
+
+$(CHK)/voro.h5: $(CHK)/run.h5 | bin/voro-nu
+	bin/voro-nu -q $< -o $@ --t-min $(CHECK_TMIN)
+
+$(CHK)/fields.h5: $(CHK)/run.h5 | bin/cg-fields
+	bin/cg-fields -q $< --species 0 -o $@ --t-min $(CHECK_TMIN)
+
+$(CHK)/dec.h5: $(CHK)/run.h5 $(CHK)/fields.h5 $(CHK)/voro.h5 | bin/forces-decompose
+	bin/forces-decompose -q $< --fields $(word 2,$^) --voro $(word 3,$^) -o $@ --t-min $(CHECK_TMIN)
+
+$(VAL)/intruders.md: $(CHK)/dec.h5 pipelines/intruder_checks.py
+	/usr/bin/python3 pipelines/intruder_checks.py $@ $(CHK)/dec.txt
 
 .PHONY: intruder-checks
 intruder-checks: $(VAL)/intruders.md
