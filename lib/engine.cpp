@@ -331,15 +331,19 @@ void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, cons
 }
 
 /// The contact kernel over one block of compacted pairs kk[0, nb): everything of a contact
-/// that does not touch shared accumulators, vectorized across contacts.  It is
-/// linear_spring_dashpot() (contact_law.hpp) written out in scalars, operation for operation,
-/// so that the compiler can vectorize it; keep the two in step.  Opened pairs in the block
-/// produce values that the caller ignores.
+/// that does not touch shared accumulators, vectorized across contacts: the geometry of each
+/// contact (normal, overlap, contact-point velocities, torque levers) around contact_kernel()
+/// (contact_law.hpp), the one definition of the force law, which is inlined here.  Opened
+/// pairs in the block produce values that the caller ignores.  always_inline: GCC inlined it
+/// into compute_forces by itself until the law moved out to contact_kernel(), and then stopped
+/// (its size estimate grew); forcing it keeps the generated code as it was.
 template <bool kConsistent>
-void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj, const int32_t* img,
-                   const Vec3* shift3, const Vec3* x3, const double* rad, const Vec3* v3, const Vec3* w3,
-                   const Vec3* vp3, const Vec3* wp3, const Vec3* hist3, const double* mr, const int32_t* type,
-                   const PairConstants* tab, double dt, double* out) {
+[[gnu::always_inline]] inline void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj,
+                                                 const int32_t* img, const Vec3* shift3, const Vec3* x3,
+                                                 const double* rad, const Vec3* v3, const Vec3* w3, const Vec3* vp3,
+                                                 const Vec3* wp3, const Vec3* hist3, const double* mr,
+                                                 const int32_t* type, const PairConstants* tab, double dt,
+                                                 double* out) {
   const double* S = &shift3[0].x;
   const double* X = &x3[0].x;
   const double* V = &v3[0].x;
@@ -377,39 +381,13 @@ void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* 
       vwy = VP[i3 + 1] - VP[j3 + 1] - (oz * nx - ox * nz);
       vwz = VP[i3 + 2] - VP[j3 + 2] - (ox * ny - oy * nx);
     }
-    // linear_spring_dashpot
-    const double m_r = mr[k];
-    const double kn = TAB[t5 + 0] * m_r;
-    const double gn = TAB[t5 + 1] * m_r;
-    const double kt = TAB[t5 + 2] * kn;
-    const double gt = TAB[t5 + 3] * gn;
-    const double mu = TAB[t5 + 4];
-    const double vn = vwx * nx + vwy * ny + vwz * nz;
-    const double vtx = vwx - nx * vn, vty = vwy - ny * vn, vtz = vwz - nz * vn;
-    const double vdn = vdx * nx + vdy * ny + vdz * nz;
-    const double vtdx = vdx - nx * vdn, vtdy = vdy - ny * vdn, vtdz = vdz - nz * vdn;
+    // The contact law (contact_law.hpp), inlined: the spring hx, hy, hz is updated in place.
+    const PairCoefficients pk =
+        pair_coefficients(TAB[t5 + 0], TAB[t5 + 1], TAB[t5 + 2], TAB[t5 + 3], TAB[t5 + 4], mr[k]);
     double hx = H[k3], hy = H[k3 + 1], hz = H[k3 + 2];
-    const double hn = hx * nx + hy * ny + hz * nz;
-    hx -= nx * hn; hy -= ny * hn; hz -= nz * hn;
-    const double e_t_old = 0.5 * kt * (hx * hx + hy * hy + hz * hz);
-    hx += vtdx * dt; hy += vtdy * dt; hz += vtdz * dt;
-    const double fn_mag = kn * delta - gn * vn;
-    const double fnx = nx * fn_mag, fny = ny * fn_mag, fnz = nz * fn_mag;
-    double ftx = hx * -kt - vtx * gt, fty = hy * -kt - vty * gt, ftz = hz * -kt - vtz * gt;
-    const double ft2 = ftx * ftx + fty * fty + ftz * ftz;
-    const double limit = mu * std::fabs(fn_mag);
-    const bool sliding = ft2 > limit * limit;
-    const double sc = limit / std::sqrt(ft2);
-    ftx = sliding ? ftx * sc : ftx;
-    fty = sliding ? fty * sc : fty;
-    ftz = sliding ? ftz * sc : ftz;
-    const bool reset = sliding && kt > 0;
-    const double m1kt = -1.0 / kt;
-    hx = reset ? (ftx + vtx * gt) * m1kt : hx;
-    hy = reset ? (fty + vty * gt) * m1kt : hy;
-    hz = reset ? (ftz + vtz * gt) * m1kt : hz;
-    const double e_t_new = 0.5 * kt * (hx * hx + hy * hy + hz * hz);
-    const double loss = -(ftx * vtdx + fty * vtdy + ftz * vtdz) * dt - (e_t_new - e_t_old);
+    const ContactResult cr = contact_kernel(pk, delta, nx, ny, nz, vdx, vdy, vdz, vwx, vwy, vwz, dt, hx, hy, hz);
+    const double fnx = cr.fnx, fny = cr.fny, fnz = cr.fnz;
+    const double ftx = cr.ftx, fty = cr.fty, ftz = cr.ftz;
     // torque lever: tq = -(n x ft)
     const double tqx = -(ny * ftz - nz * fty), tqy = -(nz * ftx - nx * ftz), tqz = -(nx * fty - ny * ftx);
     out[bFnx * kBlock + c] = fnx; out[bFny * kBlock + c] = fny; out[bFnz * kBlock + c] = fnz;
@@ -420,9 +398,9 @@ void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* 
     out[bNx * kBlock + c] = nx; out[bNy * kBlock + c] = ny; out[bNz * kBlock + c] = nz;
     out[bAi * kBlock + c] = ai;
     out[bDelta * kBlock + c] = delta;
-    out[bDiss * kBlock + c] = gn * vn * vn;
-    out[bLoss * kBlock + c] = loss;
-    out[bElastic * kBlock + c] = 0.5 * kn * delta * delta + e_t_new;
+    out[bDiss * kBlock + c] = cr.dissipation_power;
+    out[bLoss * kBlock + c] = cr.tangential_loss;
+    out[bElastic * kBlock + c] = cr.elastic;
   }
 }
 
