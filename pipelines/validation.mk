@@ -3,21 +3,24 @@
 # Bagnold's velocity profile, sigma_zz against the weight above, sigma_xz/sigma_zz against tan theta.
 include pipelines/runs.mk
 
-VAL := $(OUT)/validation
+VAL ?= $(OUT)/validation
+# VAL_SRC: the run to validate, by default the preset's bulk (any chute run works: e.g. the
+# intruder-checks fork, which continues the bulk further, with --species 0 keeping its bulk only)
+VAL_SRC ?= $(OUT)/bulk/th$(THETA).h5
 
 # VAL_T_MIN: start of the averaging window (default: the run's steady_time marker; a run that is
 # not steady by dem-run's rule has none, and then every frame is averaged, which
 # validation.md says).
 VAL_T_MIN ?=
 $(VAL)/window.params: gs-always
-	@bash pipelines/stamp.sh $@ t_min=$(VAL_T_MIN)
+	@bash pipelines/stamp.sh $@ t_min=$(VAL_T_MIN) src=$(VAL_SRC)
 
-$(VAL)/profile.h5: $(OUT)/bulk/th$(THETA).h5 $(VAL)/window.params | bin/cg-fields
+$(VAL)/profile.h5: $(VAL_SRC) $(VAL)/window.params | bin/cg-fields
 	@mkdir -p $(@D)
 	bin/cg-fields $< --species 0 -q -o $@ --text $(VAL)/profile.txt $(if $(VAL_T_MIN),--t-min $(VAL_T_MIN))
 
-$(VAL)/validation.md: $(VAL)/profile.h5 $(OUT)/bulk/th$(THETA).h5 pipelines/validation.py
-	/usr/bin/python3 pipelines/validation.py $(OUT)/bulk/th$(THETA).h5 $(VAL)/profile.h5 $(VAL) $(PRESET)
+$(VAL)/validation.md: $(VAL)/profile.h5 $(VAL_SRC) pipelines/validation.py
+	/usr/bin/python3 pipelines/validation.py $(VAL_SRC) $(VAL)/profile.h5 $(VAL) $(PRESET)
 
 $(VAL)/profiles.png: $(VAL)/validation.md pipelines/validation.gp
 	gnuplot -e "dir='$(VAL)'; preset='$(PRESET)'" pipelines/validation.gp
@@ -35,7 +38,7 @@ validation: $(VAL)/validation.md $(VAL)/profiles.png
 CHECK_SIZES ?= 2.4 1
 CHECK_Z     ?= $(wordlist 2,3,$(Z_I))
 CHECK_TIME  ?= $(RUN_TIME)
-CHK := $(VAL)/checks
+CHK := $(OUT)/validation/checks
 CHECK_INSERT := $(foreach s,$(CHECK_SIZES),$(foreach z,$(CHECK_Z),--insert $(s)$(,)$(z)$(,)$(SPRING_K)))
 CHECK_TEND := $(call gs_calc,$(T_BULK) + $(CHECK_TIME))
 CHECK_TMIN := $(call gs_calc,$(T_BULK) + $(RELAX))
@@ -58,8 +61,8 @@ $(CHK)/fields.h5: $(CHK)/run.h5 | bin/cg-fields
 $(CHK)/dec.h5: $(CHK)/run.h5 $(CHK)/fields.h5 $(CHK)/voro.h5 | bin/forces-decompose
 	bin/forces-decompose -q $< --fields $(word 2,$^) --voro $(word 3,$^) -o $@ --t-min $(CHECK_TMIN)
 
-$(VAL)/intruders.md: $(CHK)/dec.h5 pipelines/intruder_checks.py
+$(OUT)/validation/intruders.md: $(CHK)/dec.h5 pipelines/intruder_checks.py
 	/usr/bin/python3 pipelines/intruder_checks.py $@ $(CHK)/dec.txt
 
 .PHONY: intruder-checks
-intruder-checks: $(VAL)/intruders.md
+intruder-checks: $(OUT)/validation/intruders.md
