@@ -25,3 +25,8 @@ FIT_Z_MIN    ?= 7.5
 # one thread: with other work on the cores, 2 OpenMP threads ran 10x slower (measured)
 BULK_THREADS ?= 1
 RUN_THREADS  ?= 1
+# make intruder-checks (docs/validation.md): one fork, S = 2.4 and 1 at z_I = 15 and 23. The
+# S = 2.4 rise expected from the paper's fits, ~0.3 F_gz / k = 0.2 d, against a height that
+# wanders +-0.3 d with 13-22 time units of correlation (shared notes): ~330 units of averaging
+# give an interval of ~+-0.15 d per intruder, enough to see it above its anchor.
+CHECK_TIME   ?= 350
