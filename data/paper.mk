@@ -13,7 +13,8 @@ MU_BI_ALT    ?= 0
 # k = infinity (height held) at every size; the angle study at S_ALT (Fig. S1)
 K_ALT        ?= inf
 THETA_ALT    ?= 23 24 25 26
-T_BULK       ?= 300
+# steady from t ~ 450 (docs/validation.md); the last replica forks 3 x REPLICA_GAP = 120 earlier
+T_BULK       ?= 600
 # 1500 time units per run and 4 replicas: 6000 time units per (S, z_I) point
 RUN_TIME     ?= 1500
 RELAX        ?= 20
