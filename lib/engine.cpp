@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 namespace gs {
 
@@ -89,6 +90,12 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   if (p.sample_interval < 0) throw UsageError("sample interval must be >= 0");
   n_ = st.particles.size();
   box_ = st.setup.box;
+  for (int k = 0; k < 3; ++k) period_[k] = box_.periodic[k] ? box_.length(k) : 0.0;
+  uniform_table_ = std::all_of(table_.c.begin(), table_.c.end(), [&](const PairConstants& c) {
+    const PairConstants& a = table_.c.front();
+    return c.kn_per_mass == a.kn_per_mass && c.gn_per_mass == a.gn_per_mass && c.kt_over_kn == a.kt_over_kn &&
+           c.gt_over_gn == a.gt_over_gn && c.mu == a.mu;
+  });
   g_ = st.setup.gravity;
   dt_ = st.setup.dt;
   time_ = start.time;
@@ -139,6 +146,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   tt_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tcontacts_.assign(nthreads_, ContactList{});
   tsums_.assign(nthreads_, ThreadSums{});
+  tkick_.assign(static_cast<size_t>(nthreads_), ThreadKick{});
   window_.assign(static_cast<size_t>(nthreads_), {0, 0});
   ttrack_fn_.assign(nthreads_, std::vector<Vec3>(tracked_.size()));
   ttrack_ft_.assign(nthreads_, std::vector<Vec3>(tracked_.size()));
@@ -261,13 +269,18 @@ void Engine::pair_constants() {
   pair_type_.resize(np);
   pair_i_.resize(np);
   pair_img_.resize(np);
+  pair_rs_.resize(np);
   const uint8_t* img = nl_.image_data();
   const size_t ns = static_cast<size_t>(table_.n);
   for (size_t i = 0; i < n_; ++i)
     for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
       const size_t j = static_cast<size_t>(nl_.j(k));
       pair_i_[k] = static_cast<int32_t>(i);
-      pair_img_[k] = img[k];
+      // The list's image code is (sx+1)*9 + (sy+1)*3 + (sz+1); as bit fields it decodes with
+      // shifts and masks inside the vectorized loops (no gather from the shift table).
+      const int code = img[k];
+      pair_img_[k] = (code / 9) | ((code / 3 % 3) << 2) | ((code % 3) << 4);
+      pair_rs_[k] = radius_[i] + radius_[j];
       pair_mr_[k] = reduced_mass(inv_m_[i], inv_m_[j]);
       pair_type_[k] = static_cast<int32_t>(static_cast<size_t>(species_[i]) * ns + static_cast<size_t>(species_[j]));
     }
@@ -314,17 +327,23 @@ enum BlockField {
 /// the last evaluation (flag 1 before: the contact may have opened and hold a spring to drop);
 /// 0 otherwise.  Branch-free, vectorizable.  Only a pair flagged 1 at the last evaluation can
 /// hold a spring (sync_pair_flags() sets the flags from the springs after a rebuild or load).
+[[gnu::always_inline]] inline double image_shift(int32_t img, int axis, const double* period) {
+  // sx * L with sx in {-1, 0, 1}: exactly the shift table's entry.
+  return static_cast<double>(((img >> (2 * axis)) & 3) - 1) * period[axis];
+}
+
 void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, const int32_t* img,
-                const Vec3* shift3, const Vec3* x3, const double* rad, uint8_t* flag) {
-  const double* S = &shift3[0].x;
+                const double* period, const Vec3* x3, const double* pair_rs, uint8_t* flag) {
   const double* X = &x3[0].x;
+  const double Lx = period[0], Ly = period[1], Lz = period[2];
+  const double P[3] = {Lx, Ly, Lz};
 #pragma omp simd
   for (size_t k = k0; k < k1; ++k) {
-    const int i3 = 3 * pi[k], j3 = 3 * pj[k], s3 = 3 * img[k];
-    const double dx = X[i3] - X[j3] + S[s3], dy = X[i3 + 1] - X[j3 + 1] + S[s3 + 1],
-                 dz = X[i3 + 2] - X[j3 + 2] + S[s3 + 2];
+    const int i3 = 3 * pi[k], j3 = 3 * pj[k];
+    const double dx = X[i3] - X[j3] + image_shift(img[k], 0, P), dy = X[i3 + 1] - X[j3 + 1] + image_shift(img[k], 1, P),
+                 dz = X[i3 + 2] - X[j3 + 2] + image_shift(img[k], 2, P);
     const double r2 = dx * dx + dy * dy + dz * dz;
-    const double rs = rad[pi[k]] + rad[pj[k]];
+    const double rs = pair_rs[k];
     const bool touch = r2 < rs * rs;
     flag[k] = touch ? uint8_t{1} : (flag[k] == 1 ? uint8_t{2} : uint8_t{0});
   }
@@ -337,14 +356,13 @@ void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, cons
 /// pairs in the block produce values that the caller ignores.  always_inline: GCC inlined it
 /// into compute_forces by itself until the law moved out to contact_kernel(), and then stopped
 /// (its size estimate grew); forcing it keeps the generated code as it was.
-template <bool kConsistent>
+template <bool kConsistent, bool kUniform>
 [[gnu::always_inline]] inline void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj,
-                                                 const int32_t* img, const Vec3* shift3, const Vec3* x3,
+                                                 const int32_t* img, const double* period, const Vec3* x3,
                                                  const double* rad, const Vec3* v3, const Vec3* w3, const Vec3* vp3,
                                                  const Vec3* wp3, const Vec3* hist3, const double* mr,
                                                  const int32_t* type, const PairConstants* tab, double dt,
                                                  double* out) {
-  const double* S = &shift3[0].x;
   const double* X = &x3[0].x;
   const double* V = &v3[0].x;
   const double* W = &w3[0].x;
@@ -354,13 +372,17 @@ template <bool kConsistent>
   const double* TAB = &tab[0].kn_per_mass;
   constexpr int kTabStride = sizeof(PairConstants) / sizeof(double);
   static_assert(sizeof(PairConstants) == 5 * sizeof(double), "PairConstants: five doubles");
+  // One species-pair table entry for all (the common case): broadcast instead of gathered.
+  const double u0 = TAB[0], u1 = TAB[1], u2 = TAB[2], u3 = TAB[3], u4 = TAB[4];
+  const double P[3] = {period[0], period[1], period[2]};
 #pragma omp simd
   for (int c = 0; c < nb; ++c) {
     const int k = kk[c];
-    const int i3 = 3 * pi[k], j3 = 3 * pj[k], s3 = 3 * img[k], k3 = 3 * k;
-    const int t5 = kTabStride * type[k];
-    const double dx = X[i3] - X[j3] + S[s3], dy = X[i3 + 1] - X[j3 + 1] + S[s3 + 1],
-                 dz = X[i3 + 2] - X[j3 + 2] + S[s3 + 2];
+    const int i3 = 3 * pi[k], j3 = 3 * pj[k], k3 = 3 * k;
+    const int t5 = kUniform ? 0 : kTabStride * type[k];
+    const int32_t im = img[k];
+    const double dx = X[i3] - X[j3] + image_shift(im, 0, P), dy = X[i3 + 1] - X[j3 + 1] + image_shift(im, 1, P),
+                 dz = X[i3 + 2] - X[j3 + 2] + image_shift(im, 2, P);
     const double r2 = dx * dx + dy * dy + dz * dz;
     const double ri = rad[pi[k]], rj = rad[pj[k]];
     const double rs = ri + rj;
@@ -383,7 +405,8 @@ template <bool kConsistent>
     }
     // The contact law (contact_law.hpp), inlined: the spring hx, hy, hz is updated in place.
     const PairCoefficients pk =
-        pair_coefficients(TAB[t5 + 0], TAB[t5 + 1], TAB[t5 + 2], TAB[t5 + 3], TAB[t5 + 4], mr[k]);
+        kUniform ? pair_coefficients(u0, u1, u2, u3, u4, mr[k])
+                 : pair_coefficients(TAB[t5 + 0], TAB[t5 + 1], TAB[t5 + 2], TAB[t5 + 3], TAB[t5 + 4], mr[k]);
     double hx = H[k3], hy = H[k3 + 1], hz = H[k3 + 2];
     const ContactResult cr = contact_kernel(pk, delta, nx, ny, nz, vdx, vdy, vdz, vwx, vwy, vwz, dt, hx, hy, hz);
     const double fnx = cr.fnx, fny = cr.fny, fnz = cr.fnz;
@@ -407,12 +430,15 @@ template <bool kConsistent>
 }  // namespace
 
 void Engine::compute_forces(bool record, double disp_dt) {
+#pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
+  force_pass(omp_get_thread_num(), record, disp_dt);
+  combine_forces(record);
+}
+
+void Engine::force_pass(int tid, bool record, double disp_dt) {
   const bool consistent = p_.variant == VerletVariant::consistent;
   const size_t ntrack = tracked_.size();
-
-#pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
   {
-    const int tid = omp_get_thread_num();
     // A thread owns the rows [r0, r1): it adds forces on those particles directly; forces on
     // particles of other threads go to its own buffer, added after the loop (in thread order).
     const size_t r0 = row_split_[tid], r1 = row_split_[tid + 1];
@@ -434,13 +460,12 @@ void Engine::compute_forces(bool record, double disp_dt) {
     const int32_t* pi = pair_i_.data();
     const int32_t* pj = nl_.j_data();
     const int32_t* img = pair_img_.data();
-    const Vec3* shift = nl_.shift_table();
     Vec3* hist = nl_.history_data();
     uint8_t* flag = pair_flag_.data();
     const size_t k0 = nl_.begin(r0), k1 = nl_.begin(r1);
 
     // 1. Which pairs touch (or have just opened), then their indices compacted in list order.
-    pair_flags(k0, k1, pi, pj, img, shift, x_.data(), radius_.data(), flag);
+    pair_flags(k0, k1, pi, pj, img, period_, x_.data(), pair_rs_.data(), flag);
     int32_t* cidx = tcidx_[tid].data();
     size_t nc = 0;
     for (size_t k = k0; k < k1; ++k) {
@@ -454,12 +479,16 @@ void Engine::compute_forces(bool record, double disp_dt) {
     for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
       const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
       const int32_t* kk = cidx + b0;
-      if (consistent)
-        contact_block<true>(kk, nb, pi, pj, img, shift, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(),
-                            wp_.data(), hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
-      else
-        contact_block<false>(kk, nb, pi, pj, img, shift, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(),
-                             wp_.data(), hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
+const auto block = [&](auto consistent_tag, auto uniform_tag) {
+        contact_block<decltype(consistent_tag)::value, decltype(uniform_tag)::value>(
+            kk, nb, pi, pj, img, period_, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(), wp_.data(),
+            hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
+      };
+      if (consistent) {
+        if (uniform_table_) block(std::true_type{}, std::true_type{}); else block(std::true_type{}, std::false_type{});
+      } else {
+        if (uniform_table_) block(std::false_type{}, std::true_type{}); else block(std::false_type{}, std::false_type{});
+      }
       for (int c = 0; c < nb; ++c) {
         const size_t k = static_cast<size_t>(kk[c]);
         const size_t i = static_cast<size_t>(pi[k]), j = static_cast<size_t>(pj[k]);
@@ -492,7 +521,8 @@ void Engine::compute_forces(bool record, double disp_dt) {
         ++sums.contacts;
         if (record) {
           const Vec3 nrm{out[bNx * kBlock + c], out[bNy * kBlock + c], out[bNz * kBlock + c]};
-          const Vec3 d = x_[i] - x_[j] + shift[img[k]];
+          const Vec3 d = x_[i] - x_[j] + Vec3{image_shift(img[k], 0, period_), image_shift(img[k], 1, period_),
+                                               image_shift(img[k], 2, period_)};
           sums.elastic += out[bElastic * kBlock + c];
           rec.i.push_back(perm_[i]);
           rec.j.push_back(perm_[j]);
@@ -532,8 +562,30 @@ void Engine::compute_forces(bool record, double disp_dt) {
         }
       }
     }
+    body_forces(r0, r1);
   }
+}
 
+void Engine::body_forces(size_t b, size_t e) {
+  // Gravity and vertical springs; a held height (k = inf) becomes a constraint force.
+  for (size_t i = b; i < e; ++i) {
+    if (fixed_[i]) { f_[i] = Vec3{}; t_[i] = Vec3{}; continue; }
+    f_[i] += mass_[i] * g_;
+    const double k = spring_k_[i];
+    if (k == 0) continue;
+    if (std::isinf(k)) {
+      fspring_[i] = -f_[i].z;
+      f_[i].z = 0;
+    } else {
+      const double fs = -k * (x_[i].z - anchor_[i]);
+      fspring_[i] = fs;
+      f_[i].z += fs;
+    }
+  }
+}
+
+void Engine::combine_forces(bool record) {
+  const size_t ntrack = tracked_.size();
   // Thread results combined in thread order: bitwise reproducible for a fixed thread count.
   double diss = 0, el = 0, loss = 0;
   size_t nc = 0;
@@ -571,44 +623,7 @@ void Engine::compute_forces(bool record, double disp_dt) {
     }
   }
 
-  // Gravity and vertical springs; a held height (k = inf) becomes a constraint force.
-  for (size_t i = 0; i < n_; ++i) {
-    if (fixed_[i]) { f_[i] = Vec3{}; t_[i] = Vec3{}; continue; }
-    f_[i] += mass_[i] * g_;
-    const double k = spring_k_[i];
-    if (k == 0) continue;
-    if (std::isinf(k)) {
-      fspring_[i] = -f_[i].z;
-      f_[i].z = 0;
-    } else {
-      const double fs = -k * (x_[i].z - anchor_[i]);
-      fspring_[i] = fs;
-      f_[i].z += fs;
-    }
-  }
 }
-
-namespace {
-/// Runs body(begin, end) over a static partition of [0, n) and returns the per-thread
-/// partial sums added in thread order (OpenMP's reduction clause does not fix the order).
-template <class Body>
-double parallel_sum(size_t n, int nthreads, std::vector<double>& part, const Body& body) {
-  part.assign(static_cast<size_t>(nthreads), 0.0);
-  if (nthreads == 1) {
-    part[0] = body(size_t{0}, n);
-  } else {
-#pragma omp parallel num_threads(nthreads)
-    {
-      const int t = omp_get_thread_num();
-      const size_t b = n * static_cast<size_t>(t) / nthreads, e = n * static_cast<size_t>(t + 1) / nthreads;
-      part[static_cast<size_t>(t)] = body(b, e);
-    }
-  }
-  double s = 0;
-  for (double p : part) s += p;
-  return s;
-}
-}  // namespace
 
 namespace {
 // The two kicks over particles [b, e), written in scalars with selects instead of branches so
@@ -687,43 +702,31 @@ double final_kick_range(size_t b, size_t e, double h, double dt, double gx, doub
 }
 }  // namespace
 
-void Engine::kick_drift() {
-  const double h = 0.5 * dt_, dt = dt_;
+double Engine::kick_drift(size_t b, size_t e) {
   const Vec3 g = g_;
-  double* X = &x_[0].x;
-  double* V = &v_[0].x;
-  double* W = &w_[0].x;
-  double* VP = &vp_[0].x;
-  double* WP = &wp_[0].x;
-  const double* F = &f_[0].x;
-  const double* T = &t_[0].x;
-  const double* im = inv_m_.data();
-  const double* ii = inv_i_.data();
-  const double* m = mass_.data();
-  const double* fs = fspring_.data();
-  const double* sk = spring_k_.data();
-  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [=](size_t b, size_t e) {
-    return kick_drift_range(b, e, h, dt, g.x, g.y, g.z, X, V, W, VP, WP, F, T, im, ii, m, fs, sk);
-  });
+  return kick_drift_range(b, e, 0.5 * dt_, dt_, g.x, g.y, g.z, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x,
+                          &f_[0].x, &t_[0].x, inv_m_.data(), inv_i_.data(), mass_.data(), fspring_.data(),
+                          spring_k_.data());
 }
 
-void Engine::final_kick() {
-  const double h = 0.5 * dt_, dt = dt_;
+double Engine::final_kick(size_t b, size_t e) {
   const Vec3 g = g_;
-  double* V = &v_[0].x;
-  double* W = &w_[0].x;
-  const double* F = &f_[0].x;
-  const double* T = &t_[0].x;
-  const double* im = inv_m_.data();
-  const double* ii = inv_i_.data();
-  const double* m = mass_.data();
-  const double* fs = fspring_.data();
-  const double* sk = spring_k_.data();
-  work_ext_ += parallel_sum(n_, nthreads_, tpart_, [=](size_t b, size_t e) {
-    return final_kick_range(b, e, h, dt, g.x, g.y, g.z, V, W, F, T, im, ii, m, fs, sk);
-  });
+  return final_kick_range(b, e, 0.5 * dt_, dt_, g.x, g.y, g.z, &v_[0].x, &w_[0].x, &f_[0].x, &t_[0].x,
+                          inv_m_.data(), inv_i_.data(), mass_.data(), fspring_.data(), spring_k_.data());
+}
+
+void Engine::finish_step() {
+  // The order of these additions is fixed (thread order), so the energy sums are bitwise
+  // reproducible for a fixed thread count.
+  combine_forces(recording_);
+  double fk = 0;
+  for (int t = 0; t < nthreads_; ++t) fk += tkick_[static_cast<size_t>(t)].final_work;
+  work_ext_ += fk;
   dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
   prev_dissipation_power_ = last_dissipation_power_;
+  ++step_;
+  time_ += dt_;
+  accumulate_series();
 }
 
 void Engine::accumulate_series() {
@@ -772,15 +775,51 @@ void Engine::accumulate_series() {
 }
 
 void Engine::run(int64_t n, bool record_last) {
-  for (int64_t s = 0; s < n; ++s) {
-    kick_drift();
-    if (nl_.needs_rebuild(x_)) rebuild();
-    compute_forces(record_last && s == n - 1, dt_);
-    final_kick();
-    ++step_;
-    time_ += dt_;
-    accumulate_series();
+  if (n <= 0) return;
+  // One parallel region for all n steps.  A thread kicks, drifts and final-kicks the rows it
+  // owns in the force loop (row_split_), so those need no barrier; the barriers are where
+  // positions of other threads' particles are read (after the drift), where their force
+  // buffers are read (inside force_pass) and, with tracked particles, where the series reads
+  // every particle (after the final kick).  The serial work of a step (energy sums, series,
+  // rebuild) runs in one thread between them.
+  const bool series = !tracked_.empty() && p_.sample_interval > 0;
+  bool pending = false;  // a step whose serial part (finish_step) has not run yet
+#pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
+  {
+    const int tid = omp_get_thread_num();
+    ThreadKick& mine = tkick_[static_cast<size_t>(tid)];
+    for (int64_t s = 0; s < n; ++s) {
+      const size_t r0 = row_split_[static_cast<size_t>(tid)], r1 = row_split_[static_cast<size_t>(tid) + 1];
+      mine.drift_work = kick_drift(r0, r1);
+      mine.moved = nl_.needs_rebuild(x_, r0, r1);
+#pragma omp barrier
+#pragma omp single
+      {
+        if (pending) finish_step();
+        double kd = 0;
+        bool moved = false;
+        for (int t = 0; t < nthreads_; ++t) {
+          kd += tkick_[static_cast<size_t>(t)].drift_work;
+          moved = moved || tkick_[static_cast<size_t>(t)].moved;
+        }
+        work_ext_ += kd;
+        if (moved) rebuild();
+        recording_ = record_last && s == n - 1;
+      }
+      force_pass(tid, recording_, dt_);
+      const size_t f0 = row_split_[static_cast<size_t>(tid)], f1 = row_split_[static_cast<size_t>(tid) + 1];
+      mine.final_work = final_kick(f0, f1);
+      if (series) {
+#pragma omp barrier
+#pragma omp single
+        finish_step();
+      } else {
+#pragma omp single nowait
+        pending = true;
+      }
+    }
   }
+  if (!series) finish_step();
 }
 
 SpringSeries Engine::take_series() {

@@ -71,9 +71,20 @@ class Engine {
   double spring_force(size_t row) const { return fspring_[static_cast<size_t>(inv_perm_[row])]; }
 
  private:
+  /// Forces of the current positions (all threads), then combine_forces().
   void compute_forces(bool record, double disp_dt);
-  void kick_drift();
-  void final_kick();
+  /// Thread tid's share of compute_forces (its rows), to be called by every thread of a team.
+  void force_pass(int tid, bool record, double disp_dt);
+  /// Gravity and the vertical springs on rows [b, e), after the contact forces.
+  void body_forces(size_t b, size_t e);
+  /// The per-thread contact sums combined in thread order (serial).
+  void combine_forces(bool record);
+  /// Half-kick and drift of rows [b, e); returns gravity's and the springs' work on them.
+  double kick_drift(size_t b, size_t e);
+  /// Second half-kick of rows [b, e); returns the work of the step's second half.
+  double final_kick(size_t b, size_t e);
+  /// The serial end of a step: sums, energy bookkeeping, clock, series.
+  void finish_step();
   void accumulate_series();
   void partition_rows();
   void pair_constants();
@@ -113,7 +124,10 @@ class Engine {
   NeighborList nl_;
   std::vector<double> pair_mr_;      ///< reduced mass of each list pair
   std::vector<int32_t> pair_type_;   ///< species-pair index into table_ of each list pair
-  std::vector<int32_t> pair_img_;    ///< periodic image code of each list pair (int: gathers vectorize)
+  std::vector<int32_t> pair_img_;    ///< periodic image of each list pair, bits (sx+1) | (sy+1) << 2 | (sz+1) << 4
+  std::vector<double> pair_rs_;      ///< r_i + r_j of each list pair (the flags pass loads it instead of two gathers)
+  double period_[3] = {0, 0, 0};     ///< box length along periodic axes, 0 along the others
+  bool uniform_table_ = false;       ///< every species pair has the same contact constants
   std::vector<int32_t> pair_i_;      ///< row particle of each list pair
   std::vector<uint8_t> pair_flag_;   ///< per step: 1 touching, 2 touched at the last step but not now, 0 neither
   std::vector<size_t> row_split_;   ///< thread t handles rows [row_split_[t], row_split_[t+1])
@@ -140,7 +154,9 @@ class Engine {
   double work_ext_ = 0;
   double last_dissipation_power_ = 0;   ///< total dashpot + sliding power at the last force evaluation
   double prev_dissipation_power_ = 0;
-  std::vector<double> tpart_;           ///< per-thread partial sums (work)
+  struct alignas(64) ThreadKick { double drift_work = 0, final_work = 0; bool moved = false; };
+  std::vector<ThreadKick> tkick_;       ///< per thread: its kicks' work and whether its particles left the skin
+  bool recording_ = false;              ///< the current step records its contacts
 
   // spring series
   std::vector<int32_t> tracked_;

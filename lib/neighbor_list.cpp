@@ -68,8 +68,8 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
       large_.push_back(static_cast<int32_t>(i));
       r_max = std::max(r_max, radius[i]);
     }
-  std::vector<uint8_t> is_large(n, 0);
-  for (int32_t i : large_) is_large[i] = 1;
+  is_large_.assign(n, 0);
+  for (int32_t i : large_) is_large_[i] = 1;
 
   cell_ = std::max(2 * r_small + skin_, 1e-12);
   int nc[3];
@@ -92,66 +92,112 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     cl[k] = (b - a) / nc[k];
   }
   const size_t ncell = static_cast<size_t>(nc[0]) * nc[1] * nc[2];
-  cell_head_.assign(ncell, -1);
-  cell_next_.assign(n, -1);
   auto cell_coord = [&](const Vec3& x, int k) {
     int c = static_cast<int>(std::floor((x[k] - lo[k]) / cl[k]));
     return std::min(std::max(c, 0), nc[k] - 1);
   };
   auto cell_index = [&](int cx, int cy, int cz) { return (static_cast<size_t>(cz) * nc[1] + cy) * nc[0] + cx; };
-  // Insert in reverse so each cell's chain runs in increasing particle order.
-  for (size_t ii = n; ii-- > 0;) {
-    if (is_large[ii]) continue;
-    const size_t c = cell_index(cell_coord(pos[ii], 0), cell_coord(pos[ii], 1), cell_coord(pos[ii], 2));
-    cell_next_[ii] = cell_head_[c];
-    cell_head_[c] = static_cast<int32_t>(ii);
+  // Small particles binned by a counting sort: cell c holds cell_members_[cell_start_[c] ..
+  // cell_start_[c+1]) in increasing particle order, with their positions, radii and fixed
+  // flags copied alongside, so that the candidate loop below reads contiguous memory.
+  cell_start_.assign(ncell + 1, 0);
+  cell_of_.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (is_large_[i]) continue;
+    cell_of_[i] = static_cast<int32_t>(cell_index(cell_coord(pos[i], 0), cell_coord(pos[i], 1), cell_coord(pos[i], 2)));
+    ++cell_start_[static_cast<size_t>(cell_of_[i]) + 1];
+  }
+  for (size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+  const size_t nsmall = cell_start_[ncell];
+  cell_members_.resize(nsmall);
+  cell_pos_.resize(nsmall);
+  cell_fixed_.resize(nsmall);
+  fill_.assign(cell_start_.begin(), cell_start_.end() - 1);
+  for (size_t i = 0; i < n; ++i) {
+    if (is_large_[i]) continue;
+    const size_t at = fill_[static_cast<size_t>(cell_of_[i])]++;
+    cell_members_[at] = static_cast<int32_t>(i);
+    cell_pos_[at] = {pos[i].x, pos[i].y, pos[i].z, radius[i]};
+    cell_fixed_[at] = fixed[i];
   }
 
   offset_.assign(n + 1, 0);
-  j_.clear();
-  image_.clear();
-  const double half[3] = {0.5 * box.length(0), 0.5 * box.length(1), 0.5 * box.length(2)};
+  size_t count = 0;
+  const double len[3] = {box.length(0), box.length(1), box.length(2)};
+  const double half[3] = {0.5 * len[0], 0.5 * len[1], 0.5 * len[2]};
+  const bool per[3] = {box.periodic[0], box.periodic[1], box.periodic[2]};
+  auto image_of = [&](double& d, int k) {
+    // Minimum image along a periodic axis: the shift code and the shifted difference.
+    const int s = !per[k] ? 0 : (d > half[k] ? -1 : (d < -half[k] ? 1 : 0));
+    d = s == -1 ? d - len[k] : (s == 1 ? d + len[k] : d);
+    return s;
+  };
   auto try_pair = [&](size_t i, size_t jj) {
     if (fixed[i] && fixed[jj]) return;
     Vec3 d = pos[i] - pos[jj];
-    int s[3] = {0, 0, 0};
-    for (int k = 0; k < 3; ++k) {
-      if (!box.periodic[k]) continue;
-      if (d[k] > half[k]) { d[k] -= box.length(k); s[k] = -1; }
-      else if (d[k] < -half[k]) { d[k] += box.length(k); s[k] = 1; }
-    }
+    const int sx = image_of(d.x, 0), sy = image_of(d.y, 1), sz = image_of(d.z, 2);
     const double cut = radius[i] + radius[jj] + skin_;
     if (norm2(d) < cut * cut) {
-      j_.push_back(static_cast<int32_t>(jj));
-      image_.push_back(static_cast<uint8_t>(image_code(s[0], s[1], s[2])));
+      if (j_.size() <= count) { j_.resize(2 * count + 64); image_.resize(2 * count + 64); }
+      j_[count] = static_cast<int32_t>(jj);
+      image_[count] = static_cast<uint8_t>(image_code(sx, sy, sz));
+      ++count;
     }
   };
 
   int cx_list[4096], cy_list[4096], cz_list[4096];
   for (size_t i = 0; i < n; ++i) {
+    const bool large = is_large_[i] != 0;
     const int c0 = cell_coord(pos[i], 0), c1 = cell_coord(pos[i], 1), c2 = cell_coord(pos[i], 2);
     int reach[3];
     for (int k = 0; k < 3; ++k) {
-      const double r = is_large[i] ? radius[i] + r_small + skin_ : 2 * r_small + skin_;
+      const double r = large ? radius[i] + r_small + skin_ : 2 * r_small + skin_;
       reach[k] = static_cast<int>(std::ceil(r / cl[k] - 1e-12));
       reach[k] = std::min(reach[k], 2047);
     }
     const int nx = neighbor_cells(c0, reach[0], nc[0], box.periodic[0], cx_list);
     const int ny = neighbor_cells(c1, reach[1], nc[1], box.periodic[1], cy_list);
     const int nz = neighbor_cells(c2, reach[2], nc[2], box.periodic[2], cz_list);
+    const double xi = pos[i].x, yi = pos[i].y, zi = pos[i].z, ri = radius[i];
+    const bool fi = fixed[i] != 0;
+    // Small-small pairs belong to the lower index (a candidate jj <= i is skipped); small-large
+    // pairs to the large particle, whose row takes every small candidate.
+    const int32_t jmin = large ? -1 : static_cast<int32_t>(i);
     for (int a = 0; a < nz; ++a)
       for (int b = 0; b < ny; ++b)
-        for (int e = 0; e < nx; ++e)
-          for (int32_t jj = cell_head_[cell_index(cx_list[e], cy_list[b], cz_list[a])]; jj >= 0; jj = cell_next_[jj]) {
-            // Small-small pairs belong to the lower index; small-large pairs to the large one.
-            if (!is_large[i] && static_cast<size_t>(jj) <= i) continue;
-            try_pair(i, static_cast<size_t>(jj));
+        for (int e = 0; e < nx;) {
+          // Consecutive x cells are consecutive in the cell order: one contiguous range.
+          int e1 = e + 1;
+          while (e1 < nx && cx_list[e1] == cx_list[e1 - 1] + 1) ++e1;
+          const size_t m0 = cell_start_[cell_index(cx_list[e], cy_list[b], cz_list[a])];
+          const size_t m1 = cell_start_[cell_index(cx_list[e1 - 1], cy_list[b], cz_list[a]) + 1];
+          e = e1;
+          if (j_.size() < count + (m1 - m0)) {
+            j_.resize(2 * (count + (m1 - m0)) + 64);
+            image_.resize(j_.size());
           }
-    if (is_large[i])
+          int32_t* jo = j_.data();
+          uint8_t* io = image_.data();
+          for (size_t m = m0; m < m1; ++m) {
+            const int32_t jj = cell_members_[m];
+            const Pos4& q = cell_pos_[m];
+            double d[3] = {xi - q.x, yi - q.y, zi - q.z};
+            const int sx = image_of(d[0], 0), sy = image_of(d[1], 1), sz = image_of(d[2], 2);
+            const double cut = ri + q.r + skin_;
+            const bool keep = jj > jmin && !(fi && cell_fixed_[m]) && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut * cut;
+            // Written unconditionally, kept by advancing the count: no unpredictable branch.
+            jo[count] = jj;
+            io[count] = static_cast<uint8_t>(image_code(sx, sy, sz));
+            count += keep ? 1 : 0;
+          }
+        }
+    if (large)
       for (int32_t jj : large_)
         if (static_cast<size_t>(jj) > i) try_pair(i, static_cast<size_t>(jj));
-    offset_[i + 1] = j_.size();
+    offset_[i + 1] = count;
   }
+  j_.resize(count);
+  image_.resize(count);
 
   // Carry the contact history over, pair by pair (a pair stored the other way round has the
   // opposite spring: it is the displacement of the row particle relative to the other).
@@ -165,13 +211,19 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
   ++builds_;
 }
 
-bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos) const {
+bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const {
   if (ref_pos_.size() != pos.size()) return true;
   const double lim2 = 0.25 * skin_ * skin_;
-  const size_t n = pos.size();
-  for (size_t i = 0; i < n; ++i)
-    if (norm2(pos[i] - ref_pos_[i]) > lim2) return true;
-  return false;
+  const double* X = &pos[0].x;
+  const double* R = &ref_pos_[0].x;
+  // Every particle tested, no early exit: the loop vectorizes and is cheaper than the branch.
+  int moved = 0;
+#pragma omp simd reduction(| : moved)
+  for (size_t i = b; i < e; ++i) {
+    const double dx = X[3 * i] - R[3 * i], dy = X[3 * i + 1] - R[3 * i + 1], dz = X[3 * i + 2] - R[3 * i + 2];
+    moved |= dx * dx + dy * dy + dz * dz > lim2 ? 1 : 0;
+  }
+  return moved != 0;
 }
 
 long NeighborList::find(int32_t i, int32_t jj, bool* swapped) const {

@@ -35,7 +35,9 @@ class NeighborList {
              const std::vector<int32_t>* old_to_new = nullptr);
 
   /// True once some particle moved more than skin/2 since the last build.
-  bool needs_rebuild(const std::vector<Vec3>& pos) const;
+  bool needs_rebuild(const std::vector<Vec3>& pos) const { return needs_rebuild(pos, 0, pos.size()); }
+  /// The same test for particles [b, e) only (threads test their own ranges).
+  bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const;
 
   size_t rows() const { return offset_.empty() ? 0 : offset_.size() - 1; }
   size_t size() const { return j_.size(); }
@@ -72,7 +74,12 @@ class NeighborList {
   // reused buffers
   struct Carried { int32_t i, j; Vec3 h; };
   std::vector<Carried> carried_;
-  std::vector<int32_t> cell_head_, cell_next_;
+  struct Pos4 { double x, y, z, r; };
+  std::vector<uint8_t> is_large_;
+  std::vector<int32_t> cell_of_, cell_members_;
+  std::vector<size_t> cell_start_, fill_;
+  std::vector<Pos4> cell_pos_;
+  std::vector<uint8_t> cell_fixed_;
 };
 
 }  // namespace gs
