@@ -201,6 +201,7 @@ void Engine::rebuild() {
   for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
   std::vector<int32_t>& old_to_new = order_scratch_;
   sort_spatially(old_to_new);
+  expand_per_coordinate();
   nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &old_to_new);
   pair_constants();
   sync_pair_flags();
@@ -626,93 +627,90 @@ void Engine::combine_forces(bool record) {
 }
 
 namespace {
-// The two kicks over particles [b, e), written in scalars with selects instead of branches so
-// that they vectorize (no conditional stores).  Fixed particles go through the same arithmetic:
-// their inverse mass and inertia are 0 and their velocities, forces and torques are exactly 0,
-// so they do not move (a coordinate -0.0 becomes +0.0, nothing else changes); their work is
-// selected away.  Return the external work of their half of the step.
-double kick_drift_range(size_t b, size_t e, double h, double dt, double gx, double gy, double gz,
-                        double* __restrict X, double* __restrict V, double* __restrict W, double* __restrict VP,
-                        double* __restrict WP, const double* __restrict F, const double* __restrict T,
-                        const double* __restrict im, const double* __restrict ii, const double* __restrict m,
-                        const double* __restrict fs, const double* __restrict sk) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
+// The two kicks over the coordinates [3b, 3e) of particles [b, e), as flat arrays of doubles:
+// each coordinate has its own inverse mass (im3), inverse inertia (ii3), weight (mg3) and
+// "held" flag (the z of a k = inf particle), so the loops stream unit-stride memory without
+// the shuffles a stride-3 loop over particles needs.  Selects instead of branches, so that
+// they vectorize.  Fixed particles go through the same arithmetic: their im3, ii3, mg3 are 0
+// and their velocities, forces and torques exactly 0, so they do not move (a coordinate -0.0
+// becomes +0.0, nothing else changes).  Each returns gravity's work on the step's half it
+// covers (trapezoidal: the old-force half in the first, the new-force half in the second);
+// the springs' share is added by the caller, over the few spring particles.
+double kick_drift_range(size_t b, size_t e, double h, double dt, double* __restrict X, double* __restrict V,
+                        double* __restrict W, double* __restrict VP, double* __restrict WP,
+                        const double* __restrict F, const double* __restrict T, const double* __restrict im3,
+                        const double* __restrict ii3, const double* __restrict mg3, const uint8_t* __restrict held3) {
   double work = 0;
 #pragma omp simd reduction(+ : work)
-  for (size_t i = b; i < e; ++i) {
-    const bool mv = im[i] != 0.0;  // inv_m_ is 0 exactly for fixed particles
-    const bool held = sk[i] == inf;
-    const double ax = F[3 * i] * im[i], ay = F[3 * i + 1] * im[i], az = F[3 * i + 2] * im[i];
-    const double vhx = V[3 * i] + h * ax, vhy = V[3 * i + 1] + h * ay;
-    double vhz = V[3 * i + 2] + h * az;
-    const double vpx = vhx + h * ax, vpy = vhy + h * ay;
-    double vpz = vhz + h * az;
-    vhz = held ? 0.0 : vhz;
-    vpz = held ? 0.0 : vpz;
-    const double dx = vhx * dt, dy = vhy * dt, dz = vhz * dt;
-    X[3 * i] = X[3 * i] + dx;
-    X[3 * i + 1] = X[3 * i + 1] + dy;
-    X[3 * i + 2] = X[3 * i + 2] + dz;
-    V[3 * i] = vhx;
-    V[3 * i + 1] = vhy;
-    V[3 * i + 2] = vhz;
-    VP[3 * i] = vpx;
-    VP[3 * i + 1] = vpy;
-    VP[3 * i + 2] = vpz;
-    const double alx = T[3 * i] * ii[i], aly = T[3 * i + 1] * ii[i], alz = T[3 * i + 2] * ii[i];
-    const double wx = W[3 * i] + h * alx, wy = W[3 * i + 1] + h * aly, wz = W[3 * i + 2] + h * alz;
-    W[3 * i] = wx;
-    W[3 * i + 1] = wy;
-    W[3 * i + 2] = wz;
-    WP[3 * i] = wx + h * alx;
-    WP[3 * i + 1] = wy + h * aly;
-    WP[3 * i + 2] = wz + h * alz;
-    // Work of gravity and the spring over the step, trapezoidal: the old-force half here.
-    const double wk = 0.5 * ((gx * m[i]) * dx + (gy * m[i]) * dy + (gz * m[i]) * dz + fs[i] * dz);
-    work += mv ? wk : 0.0;
+  for (size_t c = 3 * b; c < 3 * e; ++c) {
+    const double a = F[c] * im3[c];
+    double vh = V[c] + h * a;
+    double vp = vh + h * a;
+    vh = held3[c] ? 0.0 : vh;
+    vp = held3[c] ? 0.0 : vp;
+    const double d = vh * dt;
+    X[c] = X[c] + d;
+    V[c] = vh;
+    VP[c] = vp;
+    const double al = T[c] * ii3[c];
+    const double w = W[c] + h * al;
+    W[c] = w;
+    WP[c] = w + h * al;
+    work += mg3[c] * d;
   }
-  return work;
+  return 0.5 * work;
 }
 
-double final_kick_range(size_t b, size_t e, double h, double dt, double gx, double gy, double gz,
-                        double* __restrict V, double* __restrict W, const double* __restrict F,
-                        const double* __restrict T, const double* __restrict im, const double* __restrict ii,
-                        const double* __restrict m, const double* __restrict fs, const double* __restrict sk) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
+double final_kick_range(size_t b, size_t e, double h, double dt, double* __restrict V, double* __restrict W,
+                        const double* __restrict F, const double* __restrict T, const double* __restrict im3,
+                        const double* __restrict ii3, const double* __restrict mg3, const uint8_t* __restrict held3) {
   double work = 0;
 #pragma omp simd reduction(+ : work)
-  for (size_t i = b; i < e; ++i) {
-    const bool mv = im[i] != 0.0;  // inv_m_ is 0 exactly for fixed particles
-    const bool held = sk[i] == inf;
-    // v_ still holds the half-step velocity
-    const double dx = V[3 * i] * dt, dy = V[3 * i + 1] * dt, dz = V[3 * i + 2] * dt;
-    const double wk = 0.5 * ((gx * m[i]) * dx + (gy * m[i]) * dy + (gz * m[i]) * dz + fs[i] * dz);
-    work += mv ? wk : 0.0;
-    const double vx = V[3 * i] + (h * F[3 * i]) * im[i], vy = V[3 * i + 1] + (h * F[3 * i + 1]) * im[i];
-    double vz = V[3 * i + 2] + (h * F[3 * i + 2]) * im[i];
-    vz = held ? 0.0 : vz;
-    V[3 * i] = vx;
-    V[3 * i + 1] = vy;
-    V[3 * i + 2] = vz;
-    W[3 * i] = W[3 * i] + (h * T[3 * i]) * ii[i];
-    W[3 * i + 1] = W[3 * i + 1] + (h * T[3 * i + 1]) * ii[i];
-    W[3 * i + 2] = W[3 * i + 2] + (h * T[3 * i + 2]) * ii[i];
+  for (size_t c = 3 * b; c < 3 * e; ++c) {
+    work += mg3[c] * (V[c] * dt);  // v_ still holds the half-step velocity
+    const double v = V[c] + (h * F[c]) * im3[c];
+    V[c] = held3[c] ? 0.0 : v;
+    W[c] = W[c] + (h * T[c]) * ii3[c];
   }
-  return work;
+  return 0.5 * work;
 }
 }  // namespace
 
+void Engine::expand_per_coordinate() {
+  im3_.resize(3 * n_);
+  ii3_.resize(3 * n_);
+  mg3_.resize(3 * n_);
+  held3_.resize(3 * n_);
+  for (size_t i = 0; i < n_; ++i)
+    for (int k = 0; k < 3; ++k) {
+      im3_[3 * i + k] = inv_m_[i];
+      ii3_[3 * i + k] = inv_i_[i];
+      mg3_[3 * i + k] = fixed_[i] ? 0.0 : g_[k] * mass_[i];
+      held3_[3 * i + k] = k == 2 && std::isinf(spring_k_[i]) ? 1 : 0;
+    }
+}
+
+double Engine::spring_work(size_t b, size_t e) const {
+  // The vertical springs' share of the step's work, 0.5 F_sp dz, over the spring particles in [b, e).
+  double work = 0;
+  for (int32_t r : tracked_int_) {
+    const size_t i = static_cast<size_t>(r);
+    if (i < b || i >= e || std::isinf(spring_k_[i])) continue;
+    work += 0.5 * fspring_[i] * (v_[i].z * dt_);
+  }
+  return work;
+}
+
 double Engine::kick_drift(size_t b, size_t e) {
-  const Vec3 g = g_;
-  return kick_drift_range(b, e, 0.5 * dt_, dt_, g.x, g.y, g.z, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x,
-                          &f_[0].x, &t_[0].x, inv_m_.data(), inv_i_.data(), mass_.data(), fspring_.data(),
-                          spring_k_.data());
+  const double w = kick_drift_range(b, e, 0.5 * dt_, dt_, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x,
+                                    &f_[0].x, &t_[0].x, im3_.data(), ii3_.data(), mg3_.data(), held3_.data());
+  return w + spring_work(b, e);  // v_ is the half-step velocity now, the step's drift
 }
 
 double Engine::final_kick(size_t b, size_t e) {
-  const Vec3 g = g_;
-  return final_kick_range(b, e, 0.5 * dt_, dt_, g.x, g.y, g.z, &v_[0].x, &w_[0].x, &f_[0].x, &t_[0].x,
-                          inv_m_.data(), inv_i_.data(), mass_.data(), fspring_.data(), spring_k_.data());
+  const double sw = spring_work(b, e);  // before the kick: v_ is still the half-step velocity
+  return final_kick_range(b, e, 0.5 * dt_, dt_, &v_[0].x, &w_[0].x, &f_[0].x, &t_[0].x, im3_.data(), ii3_.data(),
+                          mg3_.data(), held3_.data()) + sw;
 }
 
 void Engine::finish_step() {

@@ -83,6 +83,10 @@ class Engine {
   double kick_drift(size_t b, size_t e);
   /// Second half-kick of rows [b, e); returns the work of the step's second half.
   double final_kick(size_t b, size_t e);
+  /// The springs' work 0.5 F_sp v_z dt on the spring particles in rows [b, e).
+  double spring_work(size_t b, size_t e) const;
+  /// im3_, ii3_, mg3_, held3_ from the per-particle arrays (after every reordering).
+  void expand_per_coordinate();
   /// The serial end of a step: sums, energy bookkeeping, clock, series.
   void finish_step();
   void accumulate_series();
@@ -110,6 +114,10 @@ class Engine {
   std::vector<uint8_t> fixed_;
   std::vector<double> spring_k_, anchor_;
   std::vector<int32_t> track_slot_;  ///< index into tracked_, or -1
+  // per coordinate (3 per particle), for the kicks: inverse mass, inverse inertia, weight m g_k
+  // (0 for fixed particles) and 1 for the z of a held (k = inf) particle
+  std::vector<double> im3_, ii3_, mg3_;
+  std::vector<uint8_t> held3_;
 
   // Internally particles are kept in spatial (cell) order for cache locality, re-sorted at
   // every neighbour-list build; perm_[internal] is the particle-table row.
