@@ -5,6 +5,11 @@
 
 #include <omp.h>
 
+#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512BW__)
+#include <immintrin.h>
+#define GS_AVX512_TRANSPOSE 1
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -15,8 +20,9 @@ namespace gs {
 
 namespace {
 
-constexpr int kBlock = 128;       ///< contacts per block of the vectorized kernel
+constexpr int kBlock = 64;        ///< contacts per block: staged inputs and results stay in L1
 constexpr int kBlockFields = 23;  ///< result arrays per block (BlockField)
+constexpr int kStageFields = 21;  ///< staged input arrays per block (StageField)
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -311,8 +317,8 @@ void Engine::partition_rows() {
   tcidx_.resize(static_cast<size_t>(nthreads_));
   tblock_.resize(static_cast<size_t>(nthreads_));
   for (int t = 0; t < nthreads_; ++t) {
-    tcidx_[t].resize(nl_.begin(row_split_[t + 1]) - nl_.begin(row_split_[t]) + 1);
-    tblock_[t].resize(kBlockFields * kBlock);
+    tcidx_[t].resize(nl_.begin(row_split_[t + 1]) - nl_.begin(row_split_[t]) + 8);
+    tblock_[t].resize((kBlockFields + kStageFields) * kBlock);
   }
 }
 
@@ -324,30 +330,143 @@ enum BlockField {
   bHx, bHy, bHz, bNx, bNy, bNz, bAi, bDelta, bDiss, bLoss, bElastic
 };
 
-/// Flags pass over the list pairs [k0, k1): 1 if touching; 2 if not touching but touching at
-/// the last evaluation (flag 1 before: the contact may have opened and hold a spring to drop);
-/// 0 otherwise.  Branch-free, vectorizable.  Only a pair flagged 1 at the last evaluation can
-/// hold a spring (sync_pair_flags() sets the flags from the springs after a rebuild or load).
+/// The periodic shift of a pair along one axis from its bit-coded image (pair_img_): sx * L
+/// with sx in {-1, 0, 1}, exactly the neighbour list's shift-table entry.
 [[gnu::always_inline]] inline double image_shift(int32_t img, int axis, const double* period) {
-  // sx * L with sx in {-1, 0, 1}: exactly the shift table's entry.
   return static_cast<double>(((img >> (2 * axis)) & 3) - 1) * period[axis];
 }
 
-void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, const int32_t* img,
-                const double* period, const Vec3* x3, const double* pair_rs, uint8_t* flag) {
-  const double* X = &x3[0].x;
-  const double Lx = period[0], Ly = period[1], Lz = period[2];
-  const double P[3] = {Lx, Ly, Lz};
-#pragma omp simd
-  for (size_t k = k0; k < k1; ++k) {
-    const int i3 = 3 * pi[k], j3 = 3 * pj[k];
+// The per-particle inputs of one block of contacts, staged contiguously (one array of kBlock
+// per field) so that the kernel loads them as vectors instead of gathering them element by
+// element: x_i - x_j, v_i - v_j, w_i, w_j, and the same for the full-step velocities.
+enum StageField {
+  sDx, sDy, sDz, sDvx, sDvy, sDvz, sWix, sWiy, sWiz, sWjx, sWjy, sWjz,
+  sDvpx, sDvpy, sDvpz, sWpix, sWpiy, sWpiz, sWpjx, sWpjy, sWpjz
+};
+
+#ifdef GS_AVX512_TRANSPOSE
+/// Components of the Vec3s A[idx[0..7]] as three vectors: eight 3-wide loads (masked, so the
+/// last particle's load does not read past the array) and a 4x8 transpose, which is cheaper
+/// than three 8-wide gathers.
+[[gnu::always_inline]] inline void load_xyz8(const double* A, const int32_t* idx, __m512d& x, __m512d& y, __m512d& z) {
+  auto row = [&](int q) { return _mm256_maskz_loadu_pd(0x7, A + 3 * static_cast<size_t>(idx[q])); };
+  const __m512d a0 = _mm512_insertf64x4(_mm512_zextpd256_pd512(row(0)), row(4), 1);  // x0 y0 z0 . x4 y4 z4 .
+  const __m512d a1 = _mm512_insertf64x4(_mm512_zextpd256_pd512(row(1)), row(5), 1);
+  const __m512d a2 = _mm512_insertf64x4(_mm512_zextpd256_pd512(row(2)), row(6), 1);
+  const __m512d a3 = _mm512_insertf64x4(_mm512_zextpd256_pd512(row(3)), row(7), 1);
+  const __m512d t0 = _mm512_unpacklo_pd(a0, a1);  // x0 x1 z0 z1 x4 x5 z4 z5
+  const __m512d t1 = _mm512_unpackhi_pd(a0, a1);  // y0 y1 . . y4 y5 . .
+  const __m512d t2 = _mm512_unpacklo_pd(a2, a3);  // x2 x3 z2 z3 x6 x7 z6 z7
+  const __m512d t3 = _mm512_unpackhi_pd(a2, a3);
+  const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  x = _mm512_permutex2var_pd(t0, lo, t2);
+  y = _mm512_permutex2var_pd(t1, lo, t3);
+  z = _mm512_permutex2var_pd(t0, hi, t2);
+}
+#endif
+
+/// Stages the inputs of contacts kk[0, nb) into st (StageField arrays of kBlock).
+template <bool kConsistent>
+[[gnu::always_inline]] inline void stage_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj,
+                                               const double* X, const double* V, const double* W, const double* VP,
+                                               const double* WP, double* st) {
+  int c = 0;
+#ifdef GS_AVX512_TRANSPOSE
+  for (; c + 8 <= nb; c += 8) {
+    int32_t ii[8], jj[8];
+    for (int q = 0; q < 8; ++q) { ii[q] = pi[kk[c + q]]; jj[q] = pj[kk[c + q]]; }
+    __m512d ax, ay, az, bx, by, bz;
+    auto put = [&](int f, __m512d v) { _mm512_storeu_pd(st + f * kBlock + c, v); };
+    load_xyz8(X, ii, ax, ay, az);
+    load_xyz8(X, jj, bx, by, bz);
+    put(sDx, _mm512_sub_pd(ax, bx)); put(sDy, _mm512_sub_pd(ay, by)); put(sDz, _mm512_sub_pd(az, bz));
+    load_xyz8(V, ii, ax, ay, az);
+    load_xyz8(V, jj, bx, by, bz);
+    put(sDvx, _mm512_sub_pd(ax, bx)); put(sDvy, _mm512_sub_pd(ay, by)); put(sDvz, _mm512_sub_pd(az, bz));
+    load_xyz8(W, ii, ax, ay, az);
+    put(sWix, ax); put(sWiy, ay); put(sWiz, az);
+    load_xyz8(W, jj, bx, by, bz);
+    put(sWjx, bx); put(sWjy, by); put(sWjz, bz);
+    if (kConsistent) {
+      load_xyz8(VP, ii, ax, ay, az);
+      load_xyz8(VP, jj, bx, by, bz);
+      put(sDvpx, _mm512_sub_pd(ax, bx)); put(sDvpy, _mm512_sub_pd(ay, by)); put(sDvpz, _mm512_sub_pd(az, bz));
+      load_xyz8(WP, ii, ax, ay, az);
+      put(sWpix, ax); put(sWpiy, ay); put(sWpiz, az);
+      load_xyz8(WP, jj, bx, by, bz);
+      put(sWpjx, bx); put(sWpjy, by); put(sWpjz, bz);
+    }
+  }
+#endif
+  for (; c < nb; ++c) {
+    const size_t i3 = 3 * static_cast<size_t>(pi[kk[c]]), j3 = 3 * static_cast<size_t>(pj[kk[c]]);
+    for (int a = 0; a < 3; ++a) {
+      st[(sDx + a) * kBlock + c] = X[i3 + a] - X[j3 + a];
+      st[(sDvx + a) * kBlock + c] = V[i3 + a] - V[j3 + a];
+      st[(sWix + a) * kBlock + c] = W[i3 + a];
+      st[(sWjx + a) * kBlock + c] = W[j3 + a];
+      if (kConsistent) {
+        st[(sDvpx + a) * kBlock + c] = VP[i3 + a] - VP[j3 + a];
+        st[(sWpix + a) * kBlock + c] = WP[i3 + a];
+        st[(sWpjx + a) * kBlock + c] = WP[j3 + a];
+      }
+    }
+  }
+}
+
+/// Flags pass over the list pairs [k0, k1), then their compaction: flag 1 if touching; 2 if
+/// not touching but touching at the last evaluation (flag 1 before: the contact may have opened
+/// and hold a spring to drop); 0 otherwise.  Writes the flagged (1 or 2) pair indices to cidx
+/// in list order and returns their number.  Only a pair flagged 1 at the last evaluation can
+/// hold a spring (sync_pair_flags() sets the flags from the springs after a rebuild or load).
+/// cidx needs room for 8 entries beyond the pairs (whole-vector stores).
+size_t flag_pairs(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, const int32_t* img,
+                  const double* period, const double* X, const double* pair_rs, uint8_t* flag, int32_t* cidx) {
+  const double P[3] = {period[0], period[1], period[2]};
+  size_t k = k0, nc = 0;
+#ifdef GS_AVX512_TRANSPOSE
+  const __m512d Lx = _mm512_set1_pd(P[0]), Ly = _mm512_set1_pd(P[1]), Lz = _mm512_set1_pd(P[2]);
+  const __m256i three = _mm256_set1_epi32(3), one = _mm256_set1_epi32(1);
+  const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  for (; k + 8 <= k1; k += 8) {
+    __m512d xi, yi, zi, xj, yj, zj;
+    load_xyz8(X, pi + k, xi, yi, zi);
+    load_xyz8(X, pj + k, xj, yj, zj);
+    const __m256i code = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(img + k));
+    // sx * L with sx in {-1, 0, 1}, as image_shift() computes it
+    auto shift = [&](int axis, __m512d L) {
+      const __m256i sa = _mm256_sub_epi32(_mm256_and_si256(_mm256_srli_epi32(code, 2 * axis), three), one);
+      return _mm512_mul_pd(_mm512_cvtepi32_pd(sa), L);
+    };
+    const __m512d dx = _mm512_add_pd(_mm512_sub_pd(xi, xj), shift(0, Lx));
+    const __m512d dy = _mm512_add_pd(_mm512_sub_pd(yi, yj), shift(1, Ly));
+    const __m512d dz = _mm512_add_pd(_mm512_sub_pd(zi, zj), shift(2, Lz));
+    const __m512d r2 = _mm512_fmadd_pd(dz, dz, _mm512_fmadd_pd(dy, dy, _mm512_mul_pd(dx, dx)));
+    const __m512d rs = _mm512_loadu_pd(pair_rs + k);
+    const __mmask8 touch = _mm512_cmp_pd_mask(r2, _mm512_mul_pd(rs, rs), _CMP_LT_OQ);
+    const __m128i old = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(flag + k));
+    const __mmask16 was = _mm_cmpeq_epi8_mask(old, _mm_set1_epi8(1));
+    const __mmask16 opened = static_cast<__mmask16>(was & ~touch & 0xff);
+    const __m128i nf = _mm_or_si128(_mm_maskz_mov_epi8(touch, _mm_set1_epi8(1)), _mm_maskz_mov_epi8(opened, _mm_set1_epi8(2)));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(flag + k), nf);
+    const __mmask8 keep = static_cast<__mmask8>(touch | opened);
+    const __m256i kv = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(k)), iota);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(cidx + nc), _mm256_maskz_compress_epi32(keep, kv));
+    nc += static_cast<size_t>(__builtin_popcount(keep));
+  }
+#endif
+  for (; k < k1; ++k) {
+    const size_t i3 = 3 * static_cast<size_t>(pi[k]), j3 = 3 * static_cast<size_t>(pj[k]);
     const double dx = X[i3] - X[j3] + image_shift(img[k], 0, P), dy = X[i3 + 1] - X[j3 + 1] + image_shift(img[k], 1, P),
                  dz = X[i3 + 2] - X[j3 + 2] + image_shift(img[k], 2, P);
-    const double r2 = dx * dx + dy * dy + dz * dz;
+    const double r2 = std::fma(dz, dz, std::fma(dy, dy, dx * dx));
     const double rs = pair_rs[k];
     const bool touch = r2 < rs * rs;
     flag[k] = touch ? uint8_t{1} : (flag[k] == 1 ? uint8_t{2} : uint8_t{0});
+    cidx[nc] = static_cast<int32_t>(k);
+    nc += flag[k] != 0;
   }
+  return nc;
 }
 
 /// The contact kernel over one block of compacted pairs kk[0, nb): everything of a contact
@@ -359,16 +478,10 @@ void pair_flags(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, cons
 /// (its size estimate grew); forcing it keeps the generated code as it was.
 template <bool kConsistent, bool kUniform>
 [[gnu::always_inline]] inline void contact_block(const int32_t* kk, int nb, const int32_t* pi, const int32_t* pj,
-                                                 const int32_t* img, const double* period, const Vec3* x3,
-                                                 const double* rad, const Vec3* v3, const Vec3* w3, const Vec3* vp3,
-                                                 const Vec3* wp3, const Vec3* hist3, const double* mr,
+                                                 const int32_t* img, const double* period, const double* st,
+                                                 const double* rad, const Vec3* hist3, const double* mr,
                                                  const int32_t* type, const PairConstants* tab, double dt,
                                                  double* out) {
-  const double* X = &x3[0].x;
-  const double* V = &v3[0].x;
-  const double* W = &w3[0].x;
-  const double* VP = &vp3[0].x;
-  const double* WP = &wp3[0].x;
   const double* H = &hist3[0].x;
   const double* TAB = &tab[0].kn_per_mass;
   constexpr int kTabStride = sizeof(PairConstants) / sizeof(double);
@@ -379,11 +492,12 @@ template <bool kConsistent, bool kUniform>
 #pragma omp simd
   for (int c = 0; c < nb; ++c) {
     const int k = kk[c];
-    const int i3 = 3 * pi[k], j3 = 3 * pj[k], k3 = 3 * k;
+    const int k3 = 3 * k;
     const int t5 = kUniform ? 0 : kTabStride * type[k];
     const int32_t im = img[k];
-    const double dx = X[i3] - X[j3] + image_shift(im, 0, P), dy = X[i3 + 1] - X[j3 + 1] + image_shift(im, 1, P),
-                 dz = X[i3 + 2] - X[j3 + 2] + image_shift(im, 2, P);
+    auto in = [&](int f) { return st[f * kBlock + c]; };
+    const double dx = in(sDx) + image_shift(im, 0, P), dy = in(sDy) + image_shift(im, 1, P),
+                 dz = in(sDz) + image_shift(im, 2, P);
     const double r2 = dx * dx + dy * dy + dz * dz;
     const double ri = rad[pi[k]], rj = rad[pj[k]];
     const double rs = ri + rj;
@@ -393,16 +507,16 @@ template <bool kConsistent, bool kUniform>
     const double delta = rs - r;
     const double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
     // vdisp = v_i - v_j - (ai w_i + aj w_j) x n
-    double ox = W[i3] * ai + W[j3] * aj, oy = W[i3 + 1] * ai + W[j3 + 1] * aj, oz = W[i3 + 2] * ai + W[j3 + 2] * aj;
-    const double vdx = V[i3] - V[j3] - (oy * nz - oz * ny);
-    const double vdy = V[i3 + 1] - V[j3 + 1] - (oz * nx - ox * nz);
-    const double vdz = V[i3 + 2] - V[j3 + 2] - (ox * ny - oy * nx);
+    double ox = in(sWix) * ai + in(sWjx) * aj, oy = in(sWiy) * ai + in(sWjy) * aj, oz = in(sWiz) * ai + in(sWjz) * aj;
+    const double vdx = in(sDvx) - (oy * nz - oz * ny);
+    const double vdy = in(sDvy) - (oz * nx - ox * nz);
+    const double vdz = in(sDvz) - (ox * ny - oy * nx);
     double vwx = vdx, vwy = vdy, vwz = vdz;
     if (kConsistent) {
-      ox = WP[i3] * ai + WP[j3] * aj; oy = WP[i3 + 1] * ai + WP[j3 + 1] * aj; oz = WP[i3 + 2] * ai + WP[j3 + 2] * aj;
-      vwx = VP[i3] - VP[j3] - (oy * nz - oz * ny);
-      vwy = VP[i3 + 1] - VP[j3 + 1] - (oz * nx - ox * nz);
-      vwz = VP[i3 + 2] - VP[j3 + 2] - (ox * ny - oy * nx);
+      ox = in(sWpix) * ai + in(sWpjx) * aj; oy = in(sWpiy) * ai + in(sWpjy) * aj; oz = in(sWpiz) * ai + in(sWpjz) * aj;
+      vwx = in(sDvpx) - (oy * nz - oz * ny);
+      vwy = in(sDvpy) - (oz * nx - ox * nz);
+      vwz = in(sDvpz) - (ox * ny - oy * nx);
     }
     // The contact law (contact_law.hpp), inlined: the spring hx, hy, hz is updated in place.
     const PairCoefficients pk =
@@ -466,24 +580,22 @@ void Engine::force_pass(int tid, bool record, double disp_dt) {
     const size_t k0 = nl_.begin(r0), k1 = nl_.begin(r1);
 
     // 1. Which pairs touch (or have just opened), then their indices compacted in list order.
-    pair_flags(k0, k1, pi, pj, img, period_, x_.data(), pair_rs_.data(), flag);
     int32_t* cidx = tcidx_[tid].data();
-    size_t nc = 0;
-    for (size_t k = k0; k < k1; ++k) {
-      cidx[nc] = static_cast<int32_t>(k);
-      nc += flag[k] != 0;
-    }
+    const size_t nc = flag_pairs(k0, k1, pi, pj, img, period_, &x_[0].x, pair_rs_.data(), flag, cidx);
 
     // 2. Per block: the kernel vectorized across contacts, then the accumulation in list order
     // (the same order of additions as a loop over the list, so sums do not depend on blocking).
     double* out = tblock_[tid].data();
+    double* stage = out + kBlockFields * kBlock;
     for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
       const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
       const int32_t* kk = cidx + b0;
 const auto block = [&](auto consistent_tag, auto uniform_tag) {
-        contact_block<decltype(consistent_tag)::value, decltype(uniform_tag)::value>(
-            kk, nb, pi, pj, img, period_, x_.data(), radius_.data(), v_.data(), w_.data(), vp_.data(), wp_.data(),
-            hist, pair_mr_.data(), pair_type_.data(), table_.c.data(), disp_dt, out);
+        constexpr bool kC = decltype(consistent_tag)::value;
+        stage_block<kC>(kk, nb, pi, pj, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x, stage);
+        contact_block<kC, decltype(uniform_tag)::value>(kk, nb, pi, pj, img, period_, stage, radius_.data(), hist,
+                                                        pair_mr_.data(), pair_type_.data(), table_.c.data(),
+                                                        disp_dt, out);
       };
       if (consistent) {
         if (uniform_table_) block(std::true_type{}, std::true_type{}); else block(std::true_type{}, std::false_type{});
