@@ -201,6 +201,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
       fspring_[i] = std::isinf(spring_k_[i]) ? 0.0 : -spring_k_[i] * (x_[i].z - anchor_[i]);
     }
   }
+  partition_rows();  // now that the flags know the contacts
 }
 
 void Engine::rebuild() {
@@ -300,17 +301,25 @@ void Engine::sync_pair_flags() {
 }
 
 void Engine::partition_rows() {
-  // Contiguous row ranges of about equal cost (pairs + one per row), fixed for a given list.
+  // Contiguous row ranges of about equal cost, fixed for a given list.  The weights are the
+  // measured cycles per step of the three kinds of work (docs/performance.md, phase profile):
+  // ~3 per list pair (flags pass), ~50 per contact (staging, kernel, accumulation) and ~20 per
+  // particle (kicks, body forces); the contacts are the pairs holding a spring now.
+  constexpr double kPairCost = 3, kContactCost = 50, kRowCost = 20;
   row_split_.assign(nthreads_ + 1, 0);
-  const double total = static_cast<double>(nl_.size() + n_);
+  row_cost_.resize(n_);
+  double total = 0;
+  for (size_t i = 0; i < n_; ++i) {
+    double c = kRowCost;
+    for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) c += kPairCost + (pair_flag_[k] ? kContactCost : 0.0);
+    row_cost_[i] = c;
+    total += c;
+  }
   size_t row = 0;
   double acc = 0;
   for (int t = 1; t < nthreads_; ++t) {
     const double target = total * t / nthreads_;
-    while (row < n_ && acc + static_cast<double>(nl_.end(row) - nl_.begin(row) + 1) <= target) {
-      acc += static_cast<double>(nl_.end(row) - nl_.begin(row) + 1);
-      ++row;
-    }
+    while (row < n_ && acc + row_cost_[row] <= target) acc += row_cost_[row++];
     row_split_[t] = row;
   }
   row_split_[nthreads_] = n_;

@@ -139,6 +139,7 @@ class Engine {
   std::vector<int32_t> pair_i_;      ///< row particle of each list pair
   std::vector<uint8_t> pair_flag_;   ///< per step: 1 touching, 2 touched at the last step but not now, 0 neither
   std::vector<size_t> row_split_;   ///< thread t handles rows [row_split_[t], row_split_[t+1])
+  std::vector<double> row_cost_;     ///< estimated cost of each row (partition_rows)
 
   // per thread accumulators
   int nthreads_ = 1;
