@@ -21,6 +21,10 @@ namespace gs {
 namespace {
 
 constexpr int kBlock = 64;        ///< contacts per block: staged inputs and results stay in L1
+/// Distance between two field arrays of a block, in doubles.  Not a multiple of 64 bytes times
+/// a power of two: with a stride of kBlock (512 bytes) the 44 arrays a contact touches fall into
+/// 8 of the L1 cache's 64 sets.
+constexpr int kFieldStride = kBlock + 8;
 constexpr int kBlockFields = 23;  ///< result arrays per block (BlockField)
 constexpr int kStageFields = 21;  ///< staged input arrays per block (StageField)
 
@@ -327,7 +331,7 @@ void Engine::partition_rows() {
   tblock_.resize(static_cast<size_t>(nthreads_));
   for (int t = 0; t < nthreads_; ++t) {
     tcidx_[t].resize(nl_.begin(row_split_[t + 1]) - nl_.begin(row_split_[t]) + 8);
-    tblock_[t].resize((kBlockFields + kStageFields) * kBlock);
+    tblock_[t].resize((kBlockFields + kStageFields) * kFieldStride);
   }
 }
 
@@ -385,7 +389,7 @@ template <bool kConsistent>
     int32_t ii[8], jj[8];
     for (int q = 0; q < 8; ++q) { ii[q] = pi[kk[c + q]]; jj[q] = pj[kk[c + q]]; }
     __m512d ax, ay, az, bx, by, bz;
-    auto put = [&](int f, __m512d v) { _mm512_storeu_pd(st + f * kBlock + c, v); };
+    auto put = [&](int f, __m512d v) { _mm512_storeu_pd(st + f * kFieldStride + c, v); };
     load_xyz8(X, ii, ax, ay, az);
     load_xyz8(X, jj, bx, by, bz);
     put(sDx, _mm512_sub_pd(ax, bx)); put(sDy, _mm512_sub_pd(ay, by)); put(sDz, _mm512_sub_pd(az, bz));
@@ -410,14 +414,14 @@ template <bool kConsistent>
   for (; c < nb; ++c) {
     const size_t i3 = 3 * static_cast<size_t>(pi[kk[c]]), j3 = 3 * static_cast<size_t>(pj[kk[c]]);
     for (int a = 0; a < 3; ++a) {
-      st[(sDx + a) * kBlock + c] = X[i3 + a] - X[j3 + a];
-      st[(sDvx + a) * kBlock + c] = V[i3 + a] - V[j3 + a];
-      st[(sWix + a) * kBlock + c] = W[i3 + a];
-      st[(sWjx + a) * kBlock + c] = W[j3 + a];
+      st[(sDx + a) * kFieldStride + c] = X[i3 + a] - X[j3 + a];
+      st[(sDvx + a) * kFieldStride + c] = V[i3 + a] - V[j3 + a];
+      st[(sWix + a) * kFieldStride + c] = W[i3 + a];
+      st[(sWjx + a) * kFieldStride + c] = W[j3 + a];
       if (kConsistent) {
-        st[(sDvpx + a) * kBlock + c] = VP[i3 + a] - VP[j3 + a];
-        st[(sWpix + a) * kBlock + c] = WP[i3 + a];
-        st[(sWpjx + a) * kBlock + c] = WP[j3 + a];
+        st[(sDvpx + a) * kFieldStride + c] = VP[i3 + a] - VP[j3 + a];
+        st[(sWpix + a) * kFieldStride + c] = WP[i3 + a];
+        st[(sWpjx + a) * kFieldStride + c] = WP[j3 + a];
       }
     }
   }
@@ -504,7 +508,7 @@ template <bool kConsistent, bool kUniform>
     const int k3 = 3 * k;
     const int t5 = kUniform ? 0 : kTabStride * type[k];
     const int32_t im = img[k];
-    auto in = [&](int f) { return st[f * kBlock + c]; };
+    auto in = [&](int f) { return st[f * kFieldStride + c]; };
     const double dx = in(sDx) + image_shift(im, 0, P), dy = in(sDy) + image_shift(im, 1, P),
                  dz = in(sDz) + image_shift(im, 2, P);
     const double r2 = dx * dx + dy * dy + dz * dz;
@@ -537,17 +541,17 @@ template <bool kConsistent, bool kUniform>
     const double ftx = cr.ftx, fty = cr.fty, ftz = cr.ftz;
     // torque lever: tq = -(n x ft)
     const double tqx = -(ny * ftz - nz * fty), tqy = -(nz * ftx - nx * ftz), tqz = -(nx * fty - ny * ftx);
-    out[bFnx * kBlock + c] = fnx; out[bFny * kBlock + c] = fny; out[bFnz * kBlock + c] = fnz;
-    out[bFtx * kBlock + c] = ftx; out[bFty * kBlock + c] = fty; out[bFtz * kBlock + c] = ftz;
-    out[bTix * kBlock + c] = tqx * ai; out[bTiy * kBlock + c] = tqy * ai; out[bTiz * kBlock + c] = tqz * ai;
-    out[bTjx * kBlock + c] = tqx * aj; out[bTjy * kBlock + c] = tqy * aj; out[bTjz * kBlock + c] = tqz * aj;
-    out[bHx * kBlock + c] = hx; out[bHy * kBlock + c] = hy; out[bHz * kBlock + c] = hz;
-    out[bNx * kBlock + c] = nx; out[bNy * kBlock + c] = ny; out[bNz * kBlock + c] = nz;
-    out[bAi * kBlock + c] = ai;
-    out[bDelta * kBlock + c] = delta;
-    out[bDiss * kBlock + c] = cr.dissipation_power;
-    out[bLoss * kBlock + c] = cr.tangential_loss;
-    out[bElastic * kBlock + c] = cr.elastic;
+    out[bFnx * kFieldStride + c] = fnx; out[bFny * kFieldStride + c] = fny; out[bFnz * kFieldStride + c] = fnz;
+    out[bFtx * kFieldStride + c] = ftx; out[bFty * kFieldStride + c] = fty; out[bFtz * kFieldStride + c] = ftz;
+    out[bTix * kFieldStride + c] = tqx * ai; out[bTiy * kFieldStride + c] = tqy * ai; out[bTiz * kFieldStride + c] = tqz * ai;
+    out[bTjx * kFieldStride + c] = tqx * aj; out[bTjy * kFieldStride + c] = tqy * aj; out[bTjz * kFieldStride + c] = tqz * aj;
+    out[bHx * kFieldStride + c] = hx; out[bHy * kFieldStride + c] = hy; out[bHz * kFieldStride + c] = hz;
+    out[bNx * kFieldStride + c] = nx; out[bNy * kFieldStride + c] = ny; out[bNz * kFieldStride + c] = nz;
+    out[bAi * kFieldStride + c] = ai;
+    out[bDelta * kFieldStride + c] = delta;
+    out[bDiss * kFieldStride + c] = cr.dissipation_power;
+    out[bLoss * kFieldStride + c] = cr.tangential_loss;
+    out[bElastic * kFieldStride + c] = cr.elastic;
   }
 }
 
@@ -595,7 +599,7 @@ void Engine::force_pass(int tid, bool record, double disp_dt) {
     // 2. Per block: the kernel vectorized across contacts, then the accumulation in list order
     // (the same order of additions as a loop over the list, so sums do not depend on blocking).
     double* out = tblock_[tid].data();
-    double* stage = out + kBlockFields * kBlock;
+    double* stage = out + kBlockFields * kFieldStride;
     for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
       const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
       const int32_t* kk = cidx + b0;
@@ -622,12 +626,12 @@ const auto block = [&](auto consistent_tag, auto uniform_tag) {
           hist[k] = Vec3{};
           continue;
         }
-        const Vec3 fn{out[bFnx * kBlock + c], out[bFny * kBlock + c], out[bFnz * kBlock + c]};
-        const Vec3 ft{out[bFtx * kBlock + c], out[bFty * kBlock + c], out[bFtz * kBlock + c]};
+        const Vec3 fn{out[bFnx * kFieldStride + c], out[bFny * kFieldStride + c], out[bFnz * kFieldStride + c]};
+        const Vec3 ft{out[bFtx * kFieldStride + c], out[bFty * kFieldStride + c], out[bFtz * kFieldStride + c]};
         const Vec3 fij = fn + ft;
         F[i] += fij;
-        T[i] += Vec3{out[bTix * kBlock + c], out[bTiy * kBlock + c], out[bTiz * kBlock + c]};
-        const Vec3 tqj{out[bTjx * kBlock + c], out[bTjy * kBlock + c], out[bTjz * kBlock + c]};
+        T[i] += Vec3{out[bTix * kFieldStride + c], out[bTiy * kFieldStride + c], out[bTiz * kFieldStride + c]};
+        const Vec3 tqj{out[bTjx * kFieldStride + c], out[bTjy * kFieldStride + c], out[bTjz * kFieldStride + c]};
         if (j >= r0 && j < r1) {
           F[j] -= fij;
           T[j] += tqj;
@@ -637,23 +641,23 @@ const auto block = [&](auto consistent_tag, auto uniform_tag) {
           lo = std::min(lo, j);
           hi = std::max(hi, j);
         }
-        hist[k] = Vec3{out[bHx * kBlock + c], out[bHy * kBlock + c], out[bHz * kBlock + c]};
-        sums.dissipation += out[bDiss * kBlock + c];
-        sums.loss += out[bLoss * kBlock + c];
+        hist[k] = Vec3{out[bHx * kFieldStride + c], out[bHy * kFieldStride + c], out[bHz * kFieldStride + c]};
+        sums.dissipation += out[bDiss * kFieldStride + c];
+        sums.loss += out[bLoss * kFieldStride + c];
         ++sums.contacts;
         if (record) {
-          const Vec3 nrm{out[bNx * kBlock + c], out[bNy * kBlock + c], out[bNz * kBlock + c]};
+          const Vec3 nrm{out[bNx * kFieldStride + c], out[bNy * kFieldStride + c], out[bNz * kFieldStride + c]};
           const Vec3 d = x_[i] - x_[j] + Vec3{image_shift(img[k], 0, period_), image_shift(img[k], 1, period_),
                                                image_shift(img[k], 2, period_)};
-          sums.elastic += out[bElastic * kBlock + c];
+          sums.elastic += out[bElastic * kFieldStride + c];
           rec.i.push_back(perm_[i]);
           rec.j.push_back(perm_[j]);
           rec.force_normal.push_back(fn);
           rec.force_tangential.push_back(ft);
-          rec.point.push_back(x_[i] - out[bAi * kBlock + c] * nrm);
+          rec.point.push_back(x_[i] - out[bAi * kFieldStride + c] * nrm);
           rec.branch.push_back(-d);
           rec.spring.push_back(hist[k]);
-          rec.overlap.push_back(out[bDelta * kBlock + c]);
+          rec.overlap.push_back(out[bDelta * kFieldStride + c]);
         }
         if (ntrack == 0) continue;
         const int32_t ti = track_slot_[i], tj = track_slot_[j];

@@ -18,7 +18,9 @@ int neighbor_cells(int c, int reach, int n, bool periodic, int* out) {
   }
   for (int d = -reach; d <= reach; ++d) {
     int k = c + d;
-    if (periodic) k = (k % n + n) % n;
+    // One wrap is enough (2 reach + 1 < n here); no integer division, which cost a third of
+    // the build when this ran for every particle.
+    if (periodic) k = k < 0 ? k + n : (k >= n ? k - n : k);
     else if (k < 0 || k >= n) continue;
     out[count++] = k;
   }
@@ -145,16 +147,17 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     }
   };
 
+  auto reach_of = [&](double r, int* reach) {
+    for (int k = 0; k < 3; ++k) reach[k] = std::min(static_cast<int>(std::ceil(r / cl[k] - 1e-12)), 2047);
+  };
+  int reach_small[3];
+  reach_of(2 * r_small + skin_, reach_small);
   int cx_list[4096], cy_list[4096], cz_list[4096];
   for (size_t i = 0; i < n; ++i) {
     const bool large = is_large_[i] != 0;
     const int c0 = cell_coord(pos[i], 0), c1 = cell_coord(pos[i], 1), c2 = cell_coord(pos[i], 2);
-    int reach[3];
-    for (int k = 0; k < 3; ++k) {
-      const double r = large ? radius[i] + r_small + skin_ : 2 * r_small + skin_;
-      reach[k] = static_cast<int>(std::ceil(r / cl[k] - 1e-12));
-      reach[k] = std::min(reach[k], 2047);
-    }
+    int reach[3] = {reach_small[0], reach_small[1], reach_small[2]};
+    if (large) reach_of(radius[i] + r_small + skin_, reach);
     const int nx = neighbor_cells(c0, reach[0], nc[0], box.periodic[0], cx_list);
     const int ny = neighbor_cells(c1, reach[1], nc[1], box.periodic[1], cy_list);
     const int nz = neighbor_cells(c2, reach[2], nc[2], box.periodic[2], cz_list);
