@@ -343,6 +343,16 @@ enum BlockField {
   bHx, bHy, bHz, bNx, bNy, bNz, bAi, bDelta, bDiss, bLoss, bElastic
 };
 
+/// a b + c, rounded once where the hardware has FMA (as the compiler contracts such expressions
+/// there), twice where it has not (std::fma would be a slow library call).
+[[gnu::always_inline]] inline double madd(double a, double b, double c) {
+#ifdef __FMA__
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
 /// The periodic shift of a pair along one axis from its bit-coded image (pair_img_): sx * L
 /// with sx in {-1, 0, 1}, exactly the neighbour list's shift-table entry.
 [[gnu::always_inline]] inline double image_shift(int32_t img, int axis, const double* period) {
@@ -472,7 +482,7 @@ size_t flag_pairs(size_t k0, size_t k1, const int32_t* pi, const int32_t* pj, co
     const size_t i3 = 3 * static_cast<size_t>(pi[k]), j3 = 3 * static_cast<size_t>(pj[k]);
     const double dx = X[i3] - X[j3] + image_shift(img[k], 0, P), dy = X[i3 + 1] - X[j3 + 1] + image_shift(img[k], 1, P),
                  dz = X[i3 + 2] - X[j3 + 2] + image_shift(img[k], 2, P);
-    const double r2 = std::fma(dz, dz, std::fma(dy, dy, dx * dx));
+    const double r2 = madd(dz, dz, madd(dy, dy, dx * dx));
     const double rs = pair_rs[k];
     const bool touch = r2 < rs * rs;
     flag[k] = touch ? uint8_t{1} : (flag[k] == 1 ? uint8_t{2} : uint8_t{0});
@@ -693,12 +703,29 @@ const auto block = [&](auto consistent_tag, auto uniform_tag) {
 }
 
 void Engine::body_forces(size_t b, size_t e) {
-  // Gravity and vertical springs; a held height (k = inf) becomes a constraint force.
+  // Gravity on every particle (fixed ones, whose inverse mass is 0, get no force and torque),
+  // vectorized; then the vertical springs of the spring particles among [b, e): a held height
+  // (k = inf) becomes a constraint force.
+  double* F = &f_[0].x;
+  double* T = &t_[0].x;
+  const double* m = mass_.data();
+  const double* im = inv_m_.data();
+  const double gx = g_.x, gy = g_.y, gz = g_.z;
+#pragma omp simd
   for (size_t i = b; i < e; ++i) {
-    if (fixed_[i]) { f_[i] = Vec3{}; t_[i] = Vec3{}; continue; }
-    f_[i] += mass_[i] * g_;
+    const bool fixed = im[i] == 0.0;
+    // fma: the rounding of f += m g as the compiler contracted it before this loop existed
+    F[3 * i] = fixed ? 0.0 : madd(m[i], gx, F[3 * i]);
+    F[3 * i + 1] = fixed ? 0.0 : madd(m[i], gy, F[3 * i + 1]);
+    F[3 * i + 2] = fixed ? 0.0 : madd(m[i], gz, F[3 * i + 2]);
+    T[3 * i] = fixed ? 0.0 : T[3 * i];
+    T[3 * i + 1] = fixed ? 0.0 : T[3 * i + 1];
+    T[3 * i + 2] = fixed ? 0.0 : T[3 * i + 2];
+  }
+  for (int32_t r : tracked_int_) {
+    const size_t i = static_cast<size_t>(r);
+    if (i < b || i >= e) continue;
     const double k = spring_k_[i];
-    if (k == 0) continue;
     if (std::isinf(k)) {
       fspring_[i] = -f_[i].z;
       f_[i].z = 0;
