@@ -565,6 +565,55 @@ template <bool kConsistent, bool kUniform>
   }
 }
 
+/// Adds one block's kernel results to the particles and sums, in list order, on a step that
+/// records nothing: the common case, as a function of its own with restrict pointers so that
+/// its loop keeps its pointers in registers (inside force_pass it spilled them).  Forces on
+/// particles outside this thread's rows [r0, r1) go to its buffers Fb, Tb.
+void accumulate_block(const int32_t* __restrict kk, int nb, const double* __restrict out,
+                      const int32_t* __restrict pi, const int32_t* __restrict pj, const uint8_t* __restrict flag,
+                      Vec3* __restrict hist, const int32_t* __restrict type, const double* __restrict mr,
+                      const PairConstants* __restrict tab, const int32_t* __restrict track_slot, bool track,
+                      size_t r0, size_t r1, Vec3* __restrict F, Vec3* __restrict T, Vec3* __restrict Fb,
+                      Vec3* __restrict Tb, Vec3* __restrict tfn, Vec3* __restrict tft, double* __restrict tnc,
+                      double& dissipation, double& loss, size_t& contacts, size_t& lo, size_t& hi) {
+  auto o = [&](int f, int c) { return out[f * kFieldStride + c]; };
+  for (int c = 0; c < nb; ++c) {
+    const size_t k = static_cast<size_t>(kk[c]);
+    const size_t i = static_cast<size_t>(pi[k]), j = static_cast<size_t>(pj[k]);
+    if (flag[k] != 1) {
+      // The contact opened: the energy left in its tangential spring is lost.
+      if (hist[k] == Vec3{}) continue;
+      const PairConstants& pc = tab[type[k]];
+      loss += 0.5 * pc.kt_over_kn * pc.kn_per_mass * mr[k] * norm2(hist[k]);
+      hist[k] = Vec3{};
+      continue;
+    }
+    const Vec3 fn{o(bFnx, c), o(bFny, c), o(bFnz, c)};
+    const Vec3 ft{o(bFtx, c), o(bFty, c), o(bFtz, c)};
+    const Vec3 fij = fn + ft;
+    F[i] += fij;
+    T[i] += Vec3{o(bTix, c), o(bTiy, c), o(bTiz, c)};
+    const Vec3 tqj{o(bTjx, c), o(bTjy, c), o(bTjz, c)};
+    if (j >= r0 && j < r1) {
+      F[j] -= fij;
+      T[j] += tqj;
+    } else {
+      Fb[j] -= fij;
+      Tb[j] += tqj;
+      lo = std::min(lo, j);
+      hi = std::max(hi, j);
+    }
+    hist[k] = Vec3{o(bHx, c), o(bHy, c), o(bHz, c)};
+    dissipation += o(bDiss, c);
+    loss += o(bLoss, c);
+    ++contacts;
+    if (!track) continue;
+    const int32_t ti = track_slot[i], tj = track_slot[j];
+    if (ti >= 0) { tfn[ti] += fn; tft[ti] += ft; tnc[ti] += 1; }
+    if (tj >= 0) { tfn[tj] -= fn; tft[tj] -= ft; tnc[tj] += 1; }
+  }
+}
+
 }  // namespace
 
 void Engine::compute_forces(bool record, double disp_dt) {
@@ -625,6 +674,13 @@ const auto block = [&](auto consistent_tag, auto uniform_tag) {
       } else {
         if (uniform_table_) block(std::false_type{}, std::true_type{}); else block(std::false_type{}, std::false_type{});
       }
+      if (!record) {
+        accumulate_block(kk, nb, out, pi, pj, flag, hist, pair_type_.data(), pair_mr_.data(), table_.c.data(),
+                         track_slot_.data(), ntrack > 0, r0, r1, F, T, Fb, Tb, tfn, tft, tnc, sums.dissipation,
+                         sums.loss, sums.contacts, lo, hi);
+        continue;
+      }
+      // A recording step: the same, and the contact's record.
       for (int c = 0; c < nb; ++c) {
         const size_t k = static_cast<size_t>(kk[c]);
         const size_t i = static_cast<size_t>(pi[k]), j = static_cast<size_t>(pj[k]);

@@ -28,7 +28,13 @@ ours() {  # ours LABEL THREADS INPUT STEPS [FRAME_INTERVAL]: one frame at the en
   local fi=${5:-$te}
   rm -f "$out/run.h5"
   local line
-  line=$($DR --input "$in" --t-end "$te" --threads "$th" --sample-interval 0 --frame-interval "$fi" --timing -q -o "$out/run.h5" 2>&1 | grep 'timing')
+  # Placed as mpirun places LAMMPS's ranks (it binds rank r to core r: --report-bindings):
+  # one thread on core 0, two threads one per core.  The two cores of this machine kind are not
+  # equally fast (measured: core 1 ran dem-run 20-25 % slower than core 0), so a run left to
+  # the scheduler is compared with LAMMPS on whichever core it lands on.
+  local place=(taskset -c 0)
+  [ "$th" -gt 1 ] && place=(env OMP_PROC_BIND=close OMP_PLACES=cores)
+  line=$("${place[@]}" $DR --input "$in" --t-end "$te" --threads "$th" --sample-interval 0 --frame-interval "$fi" --timing -q -o "$out/run.h5" 2>&1 | grep 'timing')
   echo "$label $line" >> "$log"
   rm -f "$out/run.h5" "$out/run.h5.xdmf"
 }
