@@ -11,7 +11,7 @@ out=$1 stamp=$2 threads=$3; shift 3
 read -r -a launch <<< "${LAUNCH:-}"
 if [ -f "$out.partial" ] && [ "$out.partial" -nt "$stamp" ]; then
   set -x
-  exec "${launch[@]}" bin/dem-run -q --resume "$out.partial" --threads "$threads"
+  exec "${launch[@]}" bin/dem-run -q --resume "$out" --threads "$threads"  # dem-run finds OUT.partial itself
 fi
 t_end=
 prev=

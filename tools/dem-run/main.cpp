@@ -104,7 +104,11 @@ int main(int argc, char** argv) {
     Bookkeeping book;
 
     if (!resume.empty()) {
-      // The run's own choices are in its markers; only the end time may change.
+      // The run's own choices are in its markers; only the end time may change.  Naming the
+      // partial file itself (RUN.h5.partial, the file an interrupted run leaves) means its run.
+      const std::string suffix = OutputFile::partial_name("");
+      if (resume.size() > suffix.size() && resume.compare(resume.size() - suffix.size(), suffix.size(), suffix) == 0)
+        resume.erase(resume.size() - suffix.size());
       std::string path = resume;
       const std::string partial = OutputFile::partial_name(resume);
       const bool finished = !file_exists(partial);
