@@ -55,13 +55,14 @@ theirs() {  # theirs LABEL RANKS
 
 for r in $(seq "$reps"); do
   echo "bench: repetition $r of $reps" >&2
+  # Each comparison next to its reference run: the machine's speed drifts over minutes.
   [ $have_lmp = 1 ] && theirs lmp1 1
   ours ours1 1 "$out/state.h5" "$steps"
-  [ $have_lmp = 1 ] && theirs lmp2 2
-  ours ours2 2 "$out/state.h5" "$steps"
+  ours out1 1 "$out/state.h5" "$steps" 0.5
   ours intr1 1 "$out/state_intruders.h5" "$steps"
   ours x4_1 1 "$out/state_x4.h5" $((steps / 4))
-  ours out1 1 "$out/state.h5" "$steps" 0.5
+  [ $have_lmp = 1 ] && theirs lmp2 2
+  ours ours2 2 "$out/state.h5" "$steps"
 done
 
 # Medians and the table.
