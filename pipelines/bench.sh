@@ -58,7 +58,10 @@ for r in $(seq "$reps"); do
   # Each comparison next to its reference run: the machine's speed drifts over minutes.
   [ $have_lmp = 1 ] && theirs lmp1 1
   ours ours1 1 "$out/state.h5" "$steps"
-  ours out1 1 "$out/state.h5" "$steps" 0.5
+  # The cost of a frame with contacts, from 50 frames against 1 in the same 500 steps: the
+  # difference is ~1 % of a 10 000-step run, below the drift of the machine between two runs.
+  ours outA 1 "$out/state.h5" 500
+  ours outB 1 "$out/state.h5" 500 0.001
   ours intr1 1 "$out/state_intruders.h5" "$steps"
   ours x4_1 1 "$out/state_x4.h5" $((steps / 4))
   [ $have_lmp = 1 ] && theirs lmp2 2
@@ -90,8 +93,12 @@ row('LAMMPS, 2 ranks', 'lmp2')
 row('dem-run, 2 threads', 'ours2', f'{o2 / l2:.2f}x LAMMPS, {o2 / o1:.2f}x 1 thread')
 i1 = med('intr1', 'particle_steps_per_s'); row('dem-run, 1 thread, three S = 3.2 intruders', 'intr1', f'{i1 / o1:.2f}x without')
 x4 = med('x4_1', 'particle_steps_per_s'); row('dem-run, 1 thread, 4x longer (37,600 moving)', 'x4_1', f'cost/particle-step {o1 / x4:.2f}x base')
-w1 = med('out1', 'loop_s'); b1 = med('ours1', 'loop_s')
-row('dem-run, 1 thread, frames with contacts every 0.5', 'out1', f'output cost {100 * (w1 - b1) / b1:+.1f} % of run time')
+# Per frame: (50 frames - 1 frame) / 49; at one frame per 0.5 time units (5000 steps of the
+# 1-thread run's step time) that is this share of the run time.
+per_frame = (med('outB', 'loop_s') - med('outA', 'loop_s')) / 49
+step_s = med('ours1', 'loop_s') / float(rows['ours1'][0]['steps'])
+row('dem-run, 1 thread, 50 frames with contacts in 500 steps', 'outB',
+    f'{1e3 * per_frame:.1f} ms per frame: {100 * per_frame / (5000 * step_s):.2f} % of run time at one frame per 0.5')
 text = '\n'.join(lines)
 open(sys.argv[2], 'w').write(text + '\n')
 print(text)
