@@ -565,17 +565,29 @@ template <bool kConsistent, bool kUniform>
   }
 }
 
-/// Adds one block's kernel results to the particles and sums, in list order, on a step that
-/// records nothing: the common case, as a function of its own with restrict pointers so that
-/// its loop keeps its pointers in registers (inside force_pass it spilled them).  Forces on
-/// particles outside this thread's rows [r0, r1) go to its buffers Fb, Tb.
+/// What a recording step keeps of each contact, and where.
+struct Recorder {
+  ContactList* rec;
+  const Vec3* x;          ///< positions (internal order)
+  const int32_t* perm;    ///< internal row -> particle-table row
+  const int32_t* img;     ///< bit-coded periodic image of each list pair
+  const double* period;   ///< box length along periodic axes, 0 along the others
+  double* elastic;        ///< sum of the contacts' stored energy
+};
+
+/// Adds one block's kernel results to the particles and sums, in list order, and on a
+/// recording step (kRecord) keeps each contact's record: a function of its own with restrict
+/// pointers so that its loop keeps its pointers in registers (inside force_pass it spilled
+/// them).  Forces on particles outside this thread's rows [r0, r1) go to its buffers Fb, Tb.
+template <bool kRecord>
 void accumulate_block(const int32_t* __restrict kk, int nb, const double* __restrict out,
                       const int32_t* __restrict pi, const int32_t* __restrict pj, const uint8_t* __restrict flag,
                       Vec3* __restrict hist, const int32_t* __restrict type, const double* __restrict mr,
                       const PairConstants* __restrict tab, const int32_t* __restrict track_slot, bool track,
                       size_t r0, size_t r1, Vec3* __restrict F, Vec3* __restrict T, Vec3* __restrict Fb,
                       Vec3* __restrict Tb, Vec3* __restrict tfn, Vec3* __restrict tft, double* __restrict tnc,
-                      double& dissipation, double& loss, size_t& contacts, size_t& lo, size_t& hi) {
+                      double& dissipation, double& loss, size_t& contacts, size_t& lo, size_t& hi,
+                      const Recorder* recorder) {
   auto o = [&](int f, int c) { return out[f * kFieldStride + c]; };
   for (int c = 0; c < nb; ++c) {
     const size_t k = static_cast<size_t>(kk[c]);
@@ -607,6 +619,21 @@ void accumulate_block(const int32_t* __restrict kk, int nb, const double* __rest
     dissipation += o(bDiss, c);
     loss += o(bLoss, c);
     ++contacts;
+    if (kRecord) {
+      const Recorder& r = *recorder;
+      const Vec3 nrm{o(bNx, c), o(bNy, c), o(bNz, c)};
+      const Vec3 d = r.x[i] - r.x[j] + Vec3{image_shift(r.img[k], 0, r.period), image_shift(r.img[k], 1, r.period),
+                                            image_shift(r.img[k], 2, r.period)};
+      *r.elastic += o(bElastic, c);
+      r.rec->i.push_back(r.perm[i]);
+      r.rec->j.push_back(r.perm[j]);
+      r.rec->force_normal.push_back(fn);
+      r.rec->force_tangential.push_back(ft);
+      r.rec->point.push_back(r.x[i] - o(bAi, c) * nrm);
+      r.rec->branch.push_back(-d);
+      r.rec->spring.push_back(hist[k]);
+      r.rec->overlap.push_back(o(bDelta, c));
+    }
     if (!track) continue;
     const int32_t ti = track_slot[i], tj = track_slot[j];
     if (ti >= 0) { tfn[ti] += fn; tft[ti] += ft; tnc[ti] += 1; }
@@ -674,63 +701,17 @@ const auto block = [&](auto consistent_tag, auto uniform_tag) {
       } else {
         if (uniform_table_) block(std::false_type{}, std::true_type{}); else block(std::false_type{}, std::false_type{});
       }
-      if (!record) {
-        accumulate_block(kk, nb, out, pi, pj, flag, hist, pair_type_.data(), pair_mr_.data(), table_.c.data(),
-                         track_slot_.data(), ntrack > 0, r0, r1, F, T, Fb, Tb, tfn, tft, tnc, sums.dissipation,
-                         sums.loss, sums.contacts, lo, hi);
-        continue;
-      }
-      // A recording step: the same, and the contact's record.
-      for (int c = 0; c < nb; ++c) {
-        const size_t k = static_cast<size_t>(kk[c]);
-        const size_t i = static_cast<size_t>(pi[k]), j = static_cast<size_t>(pj[k]);
-        if (flag[k] != 1) {
-          // The contact opened: the energy left in its tangential spring is lost.
-          if (hist[k] == Vec3{}) continue;
-          const PairConstants& pc = table_.c[pair_type_[k]];
-          sums.loss += 0.5 * pc.kt_over_kn * pc.kn_per_mass * pair_mr_[k] * norm2(hist[k]);
-          hist[k] = Vec3{};
-          continue;
-        }
-        const Vec3 fn{out[bFnx * kFieldStride + c], out[bFny * kFieldStride + c], out[bFnz * kFieldStride + c]};
-        const Vec3 ft{out[bFtx * kFieldStride + c], out[bFty * kFieldStride + c], out[bFtz * kFieldStride + c]};
-        const Vec3 fij = fn + ft;
-        F[i] += fij;
-        T[i] += Vec3{out[bTix * kFieldStride + c], out[bTiy * kFieldStride + c], out[bTiz * kFieldStride + c]};
-        const Vec3 tqj{out[bTjx * kFieldStride + c], out[bTjy * kFieldStride + c], out[bTjz * kFieldStride + c]};
-        if (j >= r0 && j < r1) {
-          F[j] -= fij;
-          T[j] += tqj;
-        } else {
-          Fb[j] -= fij;
-          Tb[j] += tqj;
-          lo = std::min(lo, j);
-          hi = std::max(hi, j);
-        }
-        hist[k] = Vec3{out[bHx * kFieldStride + c], out[bHy * kFieldStride + c], out[bHz * kFieldStride + c]};
-        sums.dissipation += out[bDiss * kFieldStride + c];
-        sums.loss += out[bLoss * kFieldStride + c];
-        ++sums.contacts;
-        if (record) {
-          const Vec3 nrm{out[bNx * kFieldStride + c], out[bNy * kFieldStride + c], out[bNz * kFieldStride + c]};
-          const Vec3 d = x_[i] - x_[j] + Vec3{image_shift(img[k], 0, period_), image_shift(img[k], 1, period_),
-                                               image_shift(img[k], 2, period_)};
-          sums.elastic += out[bElastic * kFieldStride + c];
-          rec.i.push_back(perm_[i]);
-          rec.j.push_back(perm_[j]);
-          rec.force_normal.push_back(fn);
-          rec.force_tangential.push_back(ft);
-          rec.point.push_back(x_[i] - out[bAi * kFieldStride + c] * nrm);
-          rec.branch.push_back(-d);
-          rec.spring.push_back(hist[k]);
-          rec.overlap.push_back(out[bDelta * kFieldStride + c]);
-        }
-        if (ntrack == 0) continue;
-        const int32_t ti = track_slot_[i], tj = track_slot_[j];
-        if (ti >= 0 || tj >= 0) {
-          if (ti >= 0) { tfn[ti] += fn; tft[ti] += ft; tnc[ti] += 1; }
-          if (tj >= 0) { tfn[tj] -= fn; tft[tj] -= ft; tnc[tj] += 1; }
-        }
+      const auto accumulate = [&](auto record_tag, const Recorder* recorder) {
+        accumulate_block<decltype(record_tag)::value>(
+            kk, nb, out, pi, pj, flag, hist, pair_type_.data(), pair_mr_.data(), table_.c.data(), track_slot_.data(),
+            ntrack > 0, r0, r1, F, T, Fb, Tb, tfn, tft, tnc, sums.dissipation, sums.loss, sums.contacts, lo, hi,
+            recorder);
+      };
+      if (record) {
+        const Recorder recorder{&rec, x_.data(), perm_.data(), img, period_, &sums.elastic};
+        accumulate(std::true_type{}, &recorder);
+      } else {
+        accumulate(std::false_type{}, nullptr);
       }
     }
     tsums_[tid] = sums;
