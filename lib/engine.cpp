@@ -398,26 +398,27 @@ template <bool kConsistent>
   for (; c + 8 <= nb; c += 8) {
     int32_t ii[8], jj[8];
     for (int q = 0; q < 8; ++q) { ii[q] = pi[kk[c + q]]; jj[q] = pj[kk[c + q]]; }
-    __m512d ax, ay, az, bx, by, bz;
     auto put = [&](int f, __m512d v) { _mm512_storeu_pd(st + f * kFieldStride + c, v); };
-    load_xyz8(X, ii, ax, ay, az);
-    load_xyz8(X, jj, bx, by, bz);
-    put(sDx, _mm512_sub_pd(ax, bx)); put(sDy, _mm512_sub_pd(ay, by)); put(sDz, _mm512_sub_pd(az, bz));
-    load_xyz8(V, ii, ax, ay, az);
-    load_xyz8(V, jj, bx, by, bz);
-    put(sDvx, _mm512_sub_pd(ax, bx)); put(sDvy, _mm512_sub_pd(ay, by)); put(sDvz, _mm512_sub_pd(az, bz));
-    load_xyz8(W, ii, ax, ay, az);
-    put(sWix, ax); put(sWiy, ay); put(sWiz, az);
-    load_xyz8(W, jj, bx, by, bz);
-    put(sWjx, bx); put(sWjy, by); put(sWjz, bz);
+    // A[i] - A[j] into fields f, f+1, f+2; or A[i] into fi.. and A[j] into fj..
+    auto difference = [&](const double* A, int f) {
+      __m512d ax, ay, az, bx, by, bz;
+      load_xyz8(A, ii, ax, ay, az);
+      load_xyz8(A, jj, bx, by, bz);
+      put(f, _mm512_sub_pd(ax, bx)); put(f + 1, _mm512_sub_pd(ay, by)); put(f + 2, _mm512_sub_pd(az, bz));
+    };
+    auto both = [&](const double* A, int fi, int fj) {
+      __m512d x, y, z;
+      load_xyz8(A, ii, x, y, z);
+      put(fi, x); put(fi + 1, y); put(fi + 2, z);
+      load_xyz8(A, jj, x, y, z);
+      put(fj, x); put(fj + 1, y); put(fj + 2, z);
+    };
+    difference(X, sDx);
+    difference(V, sDvx);
+    both(W, sWix, sWjx);
     if (kConsistent) {
-      load_xyz8(VP, ii, ax, ay, az);
-      load_xyz8(VP, jj, bx, by, bz);
-      put(sDvpx, _mm512_sub_pd(ax, bx)); put(sDvpy, _mm512_sub_pd(ay, by)); put(sDvpz, _mm512_sub_pd(az, bz));
-      load_xyz8(WP, ii, ax, ay, az);
-      put(sWpix, ax); put(sWpiy, ay); put(sWpiz, az);
-      load_xyz8(WP, jj, bx, by, bz);
-      put(sWpjx, bx); put(sWpjy, by); put(sWpjz, bz);
+      difference(VP, sDvpx);
+      both(WP, sWpix, sWpjx);
     }
   }
 #endif
