@@ -121,6 +121,12 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   vp_ = v_;
   wp_ = w_;
   radius_ = P.radius;
+  {
+    // The sort grid: about one bulk diameter (the median radius; radii never change, so once).
+    std::vector<double> r(radius_);
+    std::nth_element(r.begin(), r.begin() + static_cast<long>(n_ / 2), r.end());
+    sort_cell_ = std::max(2 * r[n_ / 2], 1e-9);
+  }
   mass_ = P.mass;
   species_ = P.species;
   fixed_ = P.fixed;
@@ -232,13 +238,7 @@ void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
   // Key: the particle's cell on a grid of about one bulk diameter, z slowest; ties broken by
   // particle-table row, so the order depends on the positions only (and a resumed run, which
   // starts from table order, reaches exactly the same order at its first build).
-  double rmed = 0;
-  {
-    std::vector<double> r(radius_);
-    std::nth_element(r.begin(), r.begin() + static_cast<long>(n_ / 2), r.end());
-    rmed = r[n_ / 2];
-  }
-  const double cell = std::max(2 * rmed, 1e-9);
+  const double cell = sort_cell_;
   double zlo = box_.lo.z;
   for (size_t i = 0; i < n_; ++i) zlo = std::min(zlo, x_[i].z);
   const int64_t nx = std::max<int64_t>(1, static_cast<int64_t>(box_.length(0) / cell));

@@ -123,6 +123,7 @@ class Engine {
   // every neighbour-list build; perm_[internal] is the particle-table row.
   std::vector<int32_t> perm_, inv_perm_, tracked_int_;
   std::vector<int64_t> sort_key_;
+  double sort_cell_ = 1;              ///< cell of the spatial sort: twice the median radius
   std::vector<int32_t> order_, order_scratch_;
   std::vector<Vec3> vscratch_;
   std::vector<double> dscratch_;
