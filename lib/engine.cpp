@@ -11,6 +11,10 @@
 #endif
 
 #include <algorithm>
+#include <atomic>
+#include <thread>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -158,6 +162,8 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   slab_cnt_.assign(tracked_.size(), 0.0);
 
   nthreads_ = p.threads;
+  if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
+  tile_steps_ = p.tile_steps;
   tf_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tt_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tcontacts_.assign(nthreads_, ContactList{});
@@ -196,7 +202,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   sync_pair_flags();
   if (start.force.empty()) {
     // Fresh start: forces of the initial state, springs not advanced (nothing has moved yet).
-    compute_forces(true, 0.0);
+    if (tiled()) slab_forces(true, 0.0); else compute_forces(true, 0.0);
     prev_dissipation_power_ = last_dissipation_power_;
   } else {
     // Resume: the stored forces (permuted with the rest above) are those the next half-kick needs.
@@ -212,6 +218,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
     }
   }
   partition_rows();  // now that the flags know the contacts
+  partition_slabs();
 }
 
 void Engine::rebuild() {
@@ -223,6 +230,9 @@ void Engine::rebuild() {
   pair_constants();
   sync_pair_flags();
   partition_rows();
+  partition_slabs();
+  late_trip_ = false;
+  tile_d2_ = -1;
 }
 
 namespace {
@@ -607,15 +617,14 @@ void accumulate_block(const int32_t* __restrict kk, int nb, const double* __rest
     F[i] += fij;
     T[i] += Vec3{o(bTix, c), o(bTiy, c), o(bTiz, c)};
     const Vec3 tqj{o(bTjx, c), o(bTjy, c), o(bTjz, c)};
-    if (j >= r0 && j < r1) {
-      F[j] -= fij;
-      T[j] += tqj;
-    } else {
-      Fb[j] -= fij;
-      Tb[j] += tqj;
-      lo = std::min(lo, j);
-      hi = std::max(hi, j);
-    }
+    // Selects, not a branch: in a time tile about half the partners are in the next slab.
+    const bool own = j >= r0 && j < r1;
+    Vec3* Fj = own ? F : Fb;
+    Vec3* Tj = own ? T : Tb;
+    Fj[j] -= fij;
+    Tj[j] += tqj;
+    lo = own ? lo : std::min(lo, j);
+    hi = own ? hi : std::max(hi, j);
     hist[k] = Vec3{o(bHx, c), o(bHy, c), o(bHz, c)};
     dissipation += o(bDiss, c);
     loss += o(bLoss, c);
@@ -651,92 +660,98 @@ void Engine::compute_forces(bool record, double disp_dt) {
 }
 
 void Engine::force_pass(int tid, bool record, double disp_dt) {
-  const bool consistent = p_.variant == VerletVariant::consistent;
   const size_t ntrack = tracked_.size();
-  {
-    // A thread owns the rows [r0, r1): it adds forces on those particles directly; forces on
-    // particles of other threads go to its own buffer, added after the loop (in thread order).
-    const size_t r0 = row_split_[tid], r1 = row_split_[tid + 1];
+  // A thread owns the rows [r0, r1): it adds forces on those particles directly; forces on
+  // particles of other threads go to its own buffer, added after the loop (in thread order).
+  const size_t r0 = row_split_[tid], r1 = row_split_[tid + 1];
+  std::fill(f_.data() + r0, f_.data() + r1, Vec3{});
+  std::fill(t_.data() + r0, t_.data() + r1, Vec3{});
+  size_t lo = n_, hi = 0;  // window of foreign particles this thread wrote to
+  ThreadSums sums;
+  tcontacts_[tid].clear();
+  Vec3* tfn = ttrack_fn_[tid].data();
+  Vec3* tft = ttrack_ft_[tid].data();
+  double* tnc = ttrack_nc_[tid].data();
+  for (size_t s = 0; s < ntrack; ++s) { tfn[s] = tft[s] = Vec3{}; tnc[s] = 0; }
+  pair_rows(tid, r0, r1, r0, r1, record, ntrack > 0, disp_dt, sums, lo, hi,
+            nthreads_ > 1 ? tf_[tid].data() : nullptr, nthreads_ > 1 ? tt_[tid].data() : nullptr);
+  tsums_[tid] = sums;
+  window_[static_cast<size_t>(tid)] = {lo, hi + 1};
+
+  if (nthreads_ > 1) {
+#pragma omp barrier
+    // Each thread adds the other threads' contributions to its own particles, in thread
+    // order, and clears those buffer entries for the next step.
     Vec3* F = f_.data();
     Vec3* T = t_.data();
-    Vec3* Fb = nthreads_ > 1 ? tf_[tid].data() : nullptr;
-    Vec3* Tb = nthreads_ > 1 ? tt_[tid].data() : nullptr;
-    std::fill(F + r0, F + r1, Vec3{});
-    std::fill(T + r0, T + r1, Vec3{});
-    size_t lo = n_, hi = 0;  // window of foreign particles this thread wrote to
-    ThreadSums sums;
-    ContactList& rec = tcontacts_[tid];
-    rec.clear();
-    Vec3* tfn = ttrack_fn_[tid].data();
-    Vec3* tft = ttrack_ft_[tid].data();
-    double* tnc = ttrack_nc_[tid].data();
-    for (size_t s = 0; s < ntrack; ++s) { tfn[s] = tft[s] = Vec3{}; tnc[s] = 0; }
-
-    const int32_t* pi = pair_i_.data();
-    const int32_t* pj = nl_.j_data();
-    const int32_t* img = pair_img_.data();
-    Vec3* hist = nl_.history_data();
-    uint8_t* flag = pair_flag_.data();
-    const size_t k0 = nl_.begin(r0), k1 = nl_.begin(r1);
-
-    // 1. Which pairs touch (or have just opened), then their indices compacted in list order.
-    int32_t* cidx = tcidx_[tid].data();
-    const size_t nc = flag_pairs(k0, k1, pi, pj, img, period_, &x_[0].x, pair_rs_.data(), flag, cidx);
-
-    // 2. Per block: the kernel vectorized across contacts, then the accumulation in list order
-    // (the same order of additions as a loop over the list, so sums do not depend on blocking).
-    double* out = tblock_[tid].data();
-    double* stage = out + kBlockFields * kFieldStride;
-    for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
-      const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
-      const int32_t* kk = cidx + b0;
-const auto block = [&](auto consistent_tag, auto uniform_tag) {
-        constexpr bool kC = decltype(consistent_tag)::value;
-        stage_block<kC>(kk, nb, pi, pj, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x, stage);
-        contact_block<kC, decltype(uniform_tag)::value>(kk, nb, pi, pj, img, period_, stage, radius_.data(), hist,
-                                                        pair_mr_.data(), pair_type_.data(), table_.c.data(),
-                                                        disp_dt, out);
-      };
-      if (consistent) {
-        if (uniform_table_) block(std::true_type{}, std::true_type{}); else block(std::true_type{}, std::false_type{});
-      } else {
-        if (uniform_table_) block(std::false_type{}, std::true_type{}); else block(std::false_type{}, std::false_type{});
-      }
-      const auto accumulate = [&](auto record_tag, const Recorder* recorder) {
-        accumulate_block<decltype(record_tag)::value>(
-            kk, nb, out, pi, pj, flag, hist, pair_type_.data(), pair_mr_.data(), table_.c.data(), track_slot_.data(),
-            ntrack > 0, r0, r1, F, T, Fb, Tb, tfn, tft, tnc, sums.dissipation, sums.loss, sums.contacts, lo, hi,
-            recorder);
-      };
-      if (record) {
-        const Recorder recorder{&rec, x_.data(), perm_.data(), img, period_, &sums.elastic};
-        accumulate(std::true_type{}, &recorder);
-      } else {
-        accumulate(std::false_type{}, nullptr);
+    for (int s = 0; s < nthreads_; ++s) {
+      if (s == tid) continue;
+      const size_t b = std::max(window_[static_cast<size_t>(s)].first, r0);
+      const size_t e = std::min(window_[static_cast<size_t>(s)].second, r1);
+      Vec3* fs = tf_[static_cast<size_t>(s)].data();
+      Vec3* ts = tt_[static_cast<size_t>(s)].data();
+      for (size_t j = b; j < e; ++j) {
+        F[j] += fs[j];
+        T[j] += ts[j];
+        fs[j] = Vec3{};
+        ts[j] = Vec3{};
       }
     }
-    tsums_[tid] = sums;
-    window_[static_cast<size_t>(tid)] = {lo, hi + 1};
+  }
+  body_forces(r0, r1);
+}
 
-    if (nthreads_ > 1) {
-#pragma omp barrier
-      // Each thread adds the other threads' contributions to its own particles, in thread
-      // order, and clears those buffer entries for the next step.
-      for (int s = 0; s < nthreads_; ++s) {
-        if (s == tid) continue;
-        const size_t b = std::max(window_[static_cast<size_t>(s)].first, r0);
-        const size_t e = std::min(window_[static_cast<size_t>(s)].second, r1);
-        Vec3* fs = tf_[static_cast<size_t>(s)].data();
-        Vec3* ts = tt_[static_cast<size_t>(s)].data();
-        for (size_t j = b; j < e; ++j) {
-          F[j] += fs[j];
-          T[j] += ts[j];
-          fs[j] = Vec3{};
-          ts[j] = Vec3{};
-        }
-      }
+void Engine::pair_rows(int tid, size_t r0, size_t r1, size_t own0, size_t own1, bool record, bool track,
+                       double disp_dt, ThreadSums& sums, size_t& lo, size_t& hi, Vec3* Fb, Vec3* Tb) {
+  const bool consistent = p_.variant == VerletVariant::consistent;
+  Vec3* F = f_.data();
+  Vec3* T = t_.data();
+  ContactList& rec = tcontacts_[tid];
+  Vec3* tfn = ttrack_fn_[tid].data();
+  Vec3* tft = ttrack_ft_[tid].data();
+  double* tnc = ttrack_nc_[tid].data();
+  const int32_t* pi = pair_i_.data();
+  const int32_t* pj = nl_.j_data();
+  const int32_t* img = pair_img_.data();
+  Vec3* hist = nl_.history_data();
+  uint8_t* flag = pair_flag_.data();
+  const size_t k0 = nl_.begin(r0), k1 = nl_.begin(r1);
+
+  // 1. Which pairs touch (or have just opened), then their indices compacted in list order.
+  int32_t* cidx = tcidx_[tid].data();
+  const size_t nc = flag_pairs(k0, k1, pi, pj, img, period_, &x_[0].x, pair_rs_.data(), flag, cidx);
+
+  // 2. Per block: the kernel vectorized across contacts, then the accumulation in list order
+  // (the same order of additions as a loop over the list, so sums do not depend on blocking).
+  double* out = tblock_[tid].data();
+  double* stage = out + kBlockFields * kFieldStride;
+  for (size_t b0 = 0; b0 < nc; b0 += kBlock) {
+    const int nb = static_cast<int>(std::min<size_t>(kBlock, nc - b0));
+    const int32_t* kk = cidx + b0;
+    const auto block = [&](auto consistent_tag, auto uniform_tag) {
+      constexpr bool kC = decltype(consistent_tag)::value;
+      stage_block<kC>(kk, nb, pi, pj, &x_[0].x, &v_[0].x, &w_[0].x, &vp_[0].x, &wp_[0].x, stage);
+      contact_block<kC, decltype(uniform_tag)::value>(kk, nb, pi, pj, img, period_, stage, radius_.data(), hist,
+                                                      pair_mr_.data(), pair_type_.data(), table_.c.data(),
+                                                      disp_dt, out);
+    };
+    if (consistent) {
+      if (uniform_table_) block(std::true_type{}, std::true_type{}); else block(std::true_type{}, std::false_type{});
+    } else {
+      if (uniform_table_) block(std::false_type{}, std::true_type{}); else block(std::false_type{}, std::false_type{});
     }
-    body_forces(r0, r1);
+    const auto accumulate = [&](auto record_tag, const Recorder* recorder) {
+      accumulate_block<decltype(record_tag)::value>(
+          kk, nb, out, pi, pj, flag, hist, pair_type_.data(), pair_mr_.data(), table_.c.data(), track_slot_.data(),
+          track, own0, own1, F, T, Fb, Tb, tfn, tft, tnc, sums.dissipation, sums.loss, sums.contacts, lo, hi,
+          recorder);
+    };
+    if (record) {
+      const Recorder recorder{&rec, x_.data(), perm_.data(), img, period_, &sums.elastic};
+      accumulate(std::true_type{}, &recorder);
+    } else {
+      accumulate(std::false_type{}, nullptr);
+    }
   }
 }
 
@@ -964,6 +979,13 @@ void Engine::accumulate_series() {
 
 void Engine::run(int64_t n, bool record_last) {
   if (n <= 0) return;
+  if (tiled()) {
+    // Tiles of up to tile_steps_ steps; a recorded last step is one serial step, so that the
+    // contacts are recorded in row order and the results stay those of any thread count.
+    run_tiled(n - (record_last ? 1 : 0));
+    if (record_last) step_slabs_recorded();
+    return;
+  }
   // One parallel region for all n steps.  A thread kicks, drifts and final-kicks the rows it
   // owns in the force loop (row_split_), so those need no barrier; the barriers are where
   // positions of other threads' particles are read (after the drift), where their force
@@ -1008,6 +1030,337 @@ void Engine::run(int64_t n, bool record_last) {
     }
   }
   if (!series) finish_step();
+}
+
+void Engine::partition_slabs() {
+  // Slabs of consecutive rows (z-sorted, so horizontal layers) such that a row's pairs reach
+  // only its own slab and the next: far_[a] is the highest row paired with row a, and the
+  // boundary s_{k+2} lies above far_ of every row before s_{k+1}.  A large particle's row also
+  // holds partners below it (j < i); those must be in its own slab, so no boundary falls
+  // between a large row and its lowest partner.  Each slab is otherwise as thin as that allows,
+  // about one interaction range.
+  far_.resize(n_);
+  near_.resize(n_ + 1);
+  for (size_t i = 0; i < n_; ++i) far_[i] = near_[i] = static_cast<int32_t>(i);
+  near_[n_] = static_cast<int32_t>(n_);
+  for (size_t i = 0; i < n_; ++i)
+    for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
+      const size_t j = static_cast<size_t>(nl_.j(k));
+      far_[std::min(i, j)] = std::max(far_[std::min(i, j)], static_cast<int32_t>(std::max(i, j)));
+      if (j < i) near_[i] = std::min(near_[i], static_cast<int32_t>(j));
+    }
+  // near_[s] becomes the lowest partner of any row >= s: a boundary at s is allowed iff >= s.
+  for (size_t s = n_; s-- > 0;) near_[s] = std::min(near_[s], near_[s + 1]);
+  const auto allowed = [&](size_t s) {
+    while (s < n_ && static_cast<size_t>(near_[s]) < s) ++s;
+    return s;
+  };
+  slab_.assign(1, 0);
+  size_t reach = 0;  // max far_ over rows [0, current boundary)
+  size_t row = 0;
+  while (slab_.back() < n_) {
+    const size_t s = slab_.back();
+    for (; row < s; ++row) reach = std::max(reach, static_cast<size_t>(far_[row]));
+    const size_t next = slab_.size() == 1 ? static_cast<size_t>(far_[0]) + 1 : std::max(s + 1, reach + 1);
+    slab_.push_back(std::min(n_, allowed(std::max(next, s + 1))));
+  }
+  // Estimated cost of each slab (partition_rows' weights), for the split between two threads.
+  const size_t ns = slab_.size() - 1;
+  slab_cost_.assign(ns, 0.0);
+  for (size_t q = 0; q < ns; ++q)
+    for (size_t i = slab_[q]; i < slab_[q + 1]; ++i) slab_cost_[q] += row_cost_[i];
+  size_t most = 0;
+  for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
+  for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
+  slab_sums_.resize(ns * static_cast<size_t>(tile_steps_));
+  flow_.resize(n_);
+  tlow_.resize(n_);
+  choose_split();
+}
+
+void Engine::choose_split() {
+  // Thread 0 takes slabs [0, m), thread 1 [m, ns): the m that makes the two halves take the
+  // same time at the threads' measured speeds (cost per second, 1 until measured).  The
+  // results do not depend on m, so the split may follow the cores' speeds.
+  const size_t ns = slab_.size() - 1;
+  tile_split_ = ns;
+  if (nthreads_ != 2 || ns < 4) return;
+  double total = 0;
+  for (double c : slab_cost_) total += c;
+  double below = 0, best = std::numeric_limits<double>::infinity();
+  for (size_t m = 1; m < ns; ++m) {
+    below += slab_cost_[m - 1];
+    const double t = std::max(below / split_rate_[0], (total - below) / split_rate_[1]);
+    if (t < best) { best = t; tile_split_ = m; }
+  }
+}
+
+bool Engine::tiled() const {
+  return tile_steps_ > 1 && nthreads_ <= 2 && slab_.size() > 4 && (tracked_.empty() || p_.sample_interval <= 0);
+}
+
+void Engine::slab_forces(bool record, double disp_dt) {
+  // The forces of the current positions summed as the tiles sum them (own slab's pairs, then
+  // the slab below's), in one thread.
+  const size_t ns = slab_.size() - 1;
+  std::fill(f_.begin(), f_.end(), Vec3{});
+  std::fill(t_.begin(), t_.end(), Vec3{});
+  ThreadSums sums;
+  size_t lo = n_, hi = 0;
+  tcontacts_[0].clear();
+  for (size_t q = 0; q < ns; ++q) {
+    ThreadSums part;
+    pair_rows(0, slab_[q], slab_[q + 1], slab_[q], slab_[q + 1], record, false, disp_dt, part, lo, hi, flow_.data(),
+              tlow_.data());
+    sums.dissipation += part.dissipation;
+    sums.loss += part.loss;
+    sums.elastic += part.elastic;
+    sums.contacts += part.contacts;
+  }
+  for (size_t i = 0; i < n_; ++i) {
+    f_[i] += flow_[i];
+    t_[i] += tlow_[i];
+    flow_[i] = tlow_[i] = Vec3{};
+  }
+  body_forces(0, n_);
+  dissipated_ += sums.loss;
+  last_dissipation_power_ = sums.dissipation;
+  n_contacts_ = sums.contacts;
+  if (record) {
+    elastic_ = sums.elastic;
+    contacts_ = tcontacts_[0];
+  }
+}
+
+void Engine::step_slabs_recorded() {
+  // One step in one thread with the contacts recorded: the step of run()'s loop with the
+  // forces summed as the tiles sum them.
+  work_ext_ += kick_drift(0, n_);
+  if (late_trip_ || nl_.needs_rebuild(x_)) rebuild();
+  slab_forces(true, dt_);
+  work_ext_ += final_kick(0, n_);
+  dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
+  prev_dissipation_power_ = last_dissipation_power_;
+  ++step_;
+  time_ += dt_;
+}
+
+bool Engine::tile_rebuild_due(int levels) {
+  // The list must hold for the whole tile, so the skin test looks ahead: the largest
+  // displacement so far plus what the fastest particle could add in `levels` steps at twice
+  // its speed (a collision lasts ~50 steps; in a few steps no particle doubles its speed).
+  // The maxima come from the last tile's final kicks, or from a pass here after a rebuild or
+  // at the start of a run.
+  if (tile_v2_ < 0) {
+    tile_v2_ = 0;
+    for (size_t i = 0; i < n_; ++i) tile_v2_ = std::max(tile_v2_, norm2(v_[i]));
+  }
+  if (tile_d2_ < 0) tile_d2_ = nl_.max_displacement2(x_, 0, n_);
+  const double span = levels * dt_;
+  const double ahead = span * (2 * std::sqrt(tile_v2_) + norm(g_) * span);
+  return std::sqrt(tile_d2_) + ahead > 0.5 * nl_.skin();
+}
+
+namespace {
+/// Waits until another thread has published a count above t (spinning, then yielding);
+/// returns the seconds waited if it had to wait.
+double wait_above(const std::atomic<int>& a, int t) {
+  if (a.load(std::memory_order_acquire) > t) return 0;
+  const double t0 = omp_get_wtime();
+  for (int spins = 0; a.load(std::memory_order_acquire) <= t; ++spins) {
+#ifdef GS_AVX512_TRANSPOSE
+    _mm_pause();
+#endif
+    if (spins > 4096) std::this_thread::yield();
+  }
+  return omp_get_wtime() - t0;
+}
+}  // namespace
+
+void Engine::run_tiled(int64_t n) {
+  const bool two = nthreads_ == 2;
+  tile_v2_ = tile_d2_ = -1;  // the state may have changed since the last tile (a resume, a test)
+  int levels = 0;
+  int64_t left = n;
+#pragma omp parallel num_threads(nthreads_) if (two)
+  {
+    const int tid = omp_get_thread_num();
+    while (true) {
+#pragma omp single
+      {
+        levels = static_cast<int>(std::min<int64_t>(tile_steps_, left));
+        if (levels > 0 && (late_trip_ || tile_rebuild_due(levels))) rebuild();
+        iface_d_.store(0, std::memory_order_relaxed);
+        iface_p_.store(0, std::memory_order_relaxed);
+        std::fill(slab_sums_.begin(), slab_sums_.end(), LevelSums{});
+      }
+      if (levels == 0) break;
+      const double t0 = omp_get_wtime();
+      double waited = 0;
+      if (tid == 0) waited = tile_up(levels); else waited = tile_down(levels);
+      tkick_[static_cast<size_t>(tid)].busy = omp_get_wtime() - t0 - waited;
+#pragma omp barrier
+#pragma omp single
+      {
+        finish_tile(levels);
+        left -= levels;
+      }
+    }
+  }
+}
+
+Engine::LevelSums& Engine::slab_sums(size_t q, int t) {
+  return slab_sums_[q * static_cast<size_t>(tile_steps_) + static_cast<size_t>(t)];
+}
+
+void Engine::tile_drift(int tid, size_t q, int t) {
+  const size_t b = slab_[q], e = slab_[q + 1];
+  slab_sums(q, t).drift_work = kick_drift(b, e);
+  if (nl_.needs_rebuild(x_, b, e)) tkick_[static_cast<size_t>(tid)].moved = true;
+  std::fill(f_.data() + b, f_.data() + e, Vec3{});
+  std::fill(t_.data() + b, t_.data() + e, Vec3{});
+}
+
+void Engine::tile_pairs(int tid, size_t q, int t) {
+  // Forces on the slab's own particles go to f_, t_; on the slab above to flow_, tlow_.
+  ThreadSums sums;
+  size_t lo = n_, hi = 0;
+  pair_rows(tid, slab_[q], slab_[q + 1], slab_[q], slab_[q + 1], false, false, dt_, sums, lo, hi, flow_.data(),
+            tlow_.data());
+  LevelSums& L = slab_sums(q, t);
+  L.dissipation = sums.dissipation;
+  L.loss = sums.loss;
+  L.contacts = sums.contacts;
+}
+
+void Engine::tile_kick(int tid, size_t q, int t, bool last) {
+  // A particle's force is the sum over its own slab's pairs plus that over the pairs of the
+  // slab below, each in row order and added in this order: the same for any thread count or
+  // split.
+  const size_t b = slab_[q], e = slab_[q + 1];
+  Vec3* F = f_.data();
+  Vec3* T = t_.data();
+  Vec3* FL = flow_.data();
+  Vec3* TL = tlow_.data();
+  for (size_t j = b; j < e; ++j) {
+    F[j] += FL[j];
+    T[j] += TL[j];
+    FL[j] = Vec3{};
+    TL[j] = Vec3{};
+  }
+  body_forces(b, e);
+  slab_sums(q, t).final_work = final_kick(b, e);
+  if (!last) return;
+  // The next tile's list check needs the fastest particle and the largest displacement.
+  ThreadKick& k = tkick_[static_cast<size_t>(tid)];
+  const double* V = &v_[0].x;
+  double v2 = 0;
+#pragma omp simd reduction(max : v2)
+  for (size_t i = b; i < e; ++i) v2 = std::max(v2, V[3 * i] * V[3 * i] + V[3 * i + 1] * V[3 * i + 1] + V[3 * i + 2] * V[3 * i + 2]);
+  k.v2 = std::max(k.v2, v2);
+  k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e));
+}
+
+double Engine::tile_up(int levels) {
+  // A wavefront up through slabs [0, top): at position p, for each step t of the tile (the
+  // oldest first), drift slab q = p - t, then the pair forces of slab q - 1 (both slabs its
+  // pairs touch have drifted) and its final kick (the pairs touching it are those of slabs
+  // q - 2 and q - 1).  Step t + 1 of slab q starts after that kick of slab q, so each step
+  // trails the one before by one slab and levels + 1 slabs are in use at a time.  With two
+  // threads slab `top` is thread 1's: its drift is awaited, and its kick awaits these pairs.
+  const size_t ns = slab_.size() - 1, top = tile_split_;
+  const bool shared = top < ns;
+  const int64_t last = static_cast<int64_t>(top) + levels - 1;
+  double waited = 0;
+  for (int64_t p = 0; p <= last; ++p)
+    for (int t = 0; t < levels; ++t) {
+      const int64_t q = p - t;
+      if (q < 0) break;
+      if (q > static_cast<int64_t>(top)) continue;
+      if (q < static_cast<int64_t>(top)) tile_drift(0, static_cast<size_t>(q), t);
+      if (q >= 1) {
+        const size_t s = static_cast<size_t>(q - 1);
+        const bool edge = shared && s + 1 == top;
+        if (edge) waited += wait_above(iface_d_, t);
+        tile_pairs(0, s, t);
+        if (edge) iface_p_.store(t + 1, std::memory_order_release);
+        tile_kick(0, s, t, t == levels - 1);
+      }
+    }
+  return waited;
+}
+
+double Engine::tile_down(int levels) {
+  // Thread 1's wavefront, down through slabs [bottom, ns) so that it meets thread 0's at their
+  // common boundary at the same step: at position p, for each step t, drift slab
+  // q = ns - 1 - (p - t) and its pair forces (slab q + 1 drifted before), then the final kick
+  // of slab q + 1 (its pairs are those of slabs q and q + 1).  The kick of the bottom slab
+  // waits for thread 0's pairs onto it.
+  const size_t ns = slab_.size() - 1, bottom = tile_split_;
+  const int64_t last = static_cast<int64_t>(ns - bottom) + levels - 1;
+  double waited = 0;
+  for (int64_t p = 0; p <= last; ++p)
+    for (int t = 0; t < levels; ++t) {
+      if (p - t < 0) break;
+      const int64_t q = static_cast<int64_t>(ns) - 1 - (p - t);
+      if (q < static_cast<int64_t>(bottom) - 1) continue;
+      if (q >= static_cast<int64_t>(bottom)) {
+        tile_drift(1, static_cast<size_t>(q), t);
+        if (q == static_cast<int64_t>(bottom)) iface_d_.store(t + 1, std::memory_order_release);
+        tile_pairs(1, static_cast<size_t>(q), t);
+      }
+      if (q + 1 < static_cast<int64_t>(ns)) {
+        const size_t s = static_cast<size_t>(q + 1);
+        if (s == bottom) waited += wait_above(iface_p_, t);
+        tile_kick(1, s, t, t == levels - 1);
+      }
+    }
+  return waited;
+}
+
+void Engine::finish_tile(int levels) {
+  // The serial bookkeeping of each step, in step order (the same sequence as finish_step);
+  // the slabs' sums added in slab order, so they do not depend on the threads either.
+  const size_t ns = slab_.size() - 1;
+  for (int t = 0; t < levels; ++t) {
+    LevelSums L;
+    for (size_t q = 0; q < ns; ++q) {
+      const LevelSums& a = slab_sums(q, t);
+      L.drift_work += a.drift_work;
+      L.final_work += a.final_work;
+      L.dissipation += a.dissipation;
+      L.loss += a.loss;
+      L.contacts += a.contacts;
+    }
+    work_ext_ += L.drift_work;
+    dissipated_ += L.loss;
+    last_dissipation_power_ = L.dissipation;
+    n_contacts_ = L.contacts;
+    work_ext_ += L.final_work;
+    dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
+    prev_dissipation_power_ = last_dissipation_power_;
+    ++step_;
+    time_ += dt_;
+  }
+  tile_v2_ = tile_d2_ = 0;
+  for (auto& k : tkick_) {
+    if (k.moved) { late_trip_ = true; ++late_trips_; k.moved = false; }
+    tile_v2_ = std::max(tile_v2_, k.v2);
+    tile_d2_ = std::max(tile_d2_, k.d2);
+    k.v2 = k.d2 = 0;
+  }
+  if (nthreads_ == 2 && tile_split_ < slab_.size() - 1) {
+    // The threads' speeds (estimated cost per busy second), smoothed over tiles, steer the split.
+    double c0 = 0, c1 = 0;
+    for (size_t q = 0; q < slab_cost_.size(); ++q) (q < tile_split_ ? c0 : c1) += slab_cost_[q];
+    for (int k = 0; k < 2; ++k) {
+      const double busy = tkick_[static_cast<size_t>(k)].busy;
+      if (busy <= 0) continue;
+      const double rate = (k == 0 ? c0 : c1) * levels / busy;
+      split_rate_[k] = split_rate_[k] <= 1 ? rate : 0.7 * split_rate_[k] + 0.3 * rate;
+    }
+    choose_split();
+  }
 }
 
 SpringSeries Engine::take_series() {

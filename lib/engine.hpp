@@ -12,6 +12,7 @@
 #include "neighbor_list.hpp"
 #include "snapshot.hpp"
 
+#include <atomic>
 #include <cstdint>
 #include <vector>
 
@@ -29,6 +30,9 @@ struct EngineParams {
   NeighborListParams neighbor;
   VerletVariant variant = VerletVariant::consistent;
   int threads = 1;               ///< OpenMP threads for the step loop
+  /// Steps advanced per time tile (1: one step at a time over all particles).  Tiles apply to
+  /// 1 or 2 threads without a spring series; results depend on it (it is part of the run).
+  int tile_steps = 8;
   int64_t sample_interval = 0;   ///< M: steps per spring-series sample (0: no series)
   double overlap_tolerance = 0.05;  ///< largest initial overlap accepted, relative to the smaller radius
 };
@@ -53,6 +57,11 @@ class Engine {
   size_t size() const { return n_; }
   Diagnostics diagnostics() const;
   const NeighborList& neighbors() const { return nl_; }
+  /// The row slabs of the time tiles (slab s: rows [slabs()[s], slabs()[s+1]), internal order).
+  const std::vector<size_t>& slabs() const { return slab_; }
+  /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
+  /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
+  size_t late_rebuilds() const { return late_trips_; }
 
   /// Spring-series samples completed since the last take_series(); their tracked rows.
   SpringSeries take_series();
@@ -150,6 +159,42 @@ class Engine {
   std::vector<std::vector<double>> tblock_;   ///< per thread: kernel results of one block of contacts
   struct alignas(64) ThreadSums { double elastic = 0, dissipation = 0, loss = 0; size_t contacts = 0; };
   std::vector<ThreadSums> tsums_;
+  /// Pair forces of the list rows [r0, r1) (thread tid's kernel buffers): forces on particles
+  /// [own0, own1) are added to f_, t_ directly, others to the thread's buffers tf_, tt_.
+  void pair_rows(int tid, size_t r0, size_t r1, size_t own0, size_t own1, bool record, bool track,
+                 double disp_dt, ThreadSums& sums, size_t& lo, size_t& hi, Vec3* Fb, Vec3* Tb);
+
+  // Time-tiled steps (run_tiled, docs/performance.md): the rows cut into slabs whose pairs
+  // reach only the next slab up, advanced several steps in a wavefront while their data is in
+  // cache; with two threads, two wavefronts meeting at one slab boundary.
+  struct LevelSums { double drift_work = 0, final_work = 0, dissipation = 0, loss = 0; size_t contacts = 0; };
+  bool tiled() const;
+  void slab_forces(bool record, double disp_dt);
+  void step_slabs_recorded();
+  void partition_slabs();
+  void choose_split();
+  bool tile_rebuild_due(int levels);
+  void run_tiled(int64_t n);
+  double tile_up(int levels);
+  double tile_down(int levels);
+  void tile_drift(int tid, size_t q, int t);
+  void tile_pairs(int tid, size_t q, int t);
+  void tile_kick(int tid, size_t q, int t, bool last);
+  void finish_tile(int levels);
+  LevelSums& slab_sums(size_t q, int t);
+  std::vector<size_t> slab_;            ///< slab s holds rows [slab_[s], slab_[s+1])
+  std::vector<double> slab_cost_;       ///< estimated cost of each slab (partition_rows' weights)
+  size_t tile_split_ = 0;               ///< two threads: thread 1 takes slabs [tile_split_, end)
+  double split_rate_[2] = {1, 1};       ///< measured cost per busy second of each thread
+  std::vector<int32_t> far_, near_;     ///< scratch of partition_slabs
+  std::vector<LevelSums> slab_sums_;    ///< per slab and step of a tile: its sums
+  std::vector<Vec3> flow_, tlow_;       ///< force and torque on each particle from the pairs of the slab below
+  std::atomic<int> iface_d_{0};         ///< steps of the tile for which thread 1 drifted its bottom slab
+  std::atomic<int> iface_p_{0};         ///< steps for which thread 0 summed its pairs onto that slab
+  bool late_trip_ = false;              ///< a particle left the skin inside a tile: rebuild before the next
+  size_t late_trips_ = 0;
+  int tile_steps_ = 1;
+  double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to
   std::vector<std::vector<Vec3>> ttrack_fn_, ttrack_ft_;
   std::vector<std::vector<double>> ttrack_nc_;
@@ -164,7 +209,12 @@ class Engine {
   double work_ext_ = 0;
   double last_dissipation_power_ = 0;   ///< total dashpot + sliding power at the last force evaluation
   double prev_dissipation_power_ = 0;
-  struct alignas(64) ThreadKick { double drift_work = 0, final_work = 0; bool moved = false; };
+  struct alignas(64) ThreadKick {
+    double drift_work = 0, final_work = 0;
+    bool moved = false;
+    double v2 = 0, d2 = 0;  ///< tiles: largest |v|^2 and squared displacement at the tile's end
+    double busy = 0;        ///< tiles: seconds of work (not waiting) in the last tile
+  };
   std::vector<ThreadKick> tkick_;       ///< per thread: its kicks' work and whether its particles left the skin
   bool recording_ = false;              ///< the current step records its contacts
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace gs {
 
@@ -227,6 +228,19 @@ bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t 
     moved |= dx * dx + dy * dy + dz * dz > lim2 ? 1 : 0;
   }
   return moved != 0;
+}
+
+double NeighborList::max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e) const {
+  if (ref_pos_.size() != pos.size()) return std::numeric_limits<double>::infinity();
+  const double* X = &pos[0].x;
+  const double* R = &ref_pos_[0].x;
+  double m2 = 0;
+#pragma omp simd reduction(max : m2)
+  for (size_t i = b; i < e; ++i) {
+    const double dx = X[3 * i] - R[3 * i], dy = X[3 * i + 1] - R[3 * i + 1], dz = X[3 * i + 2] - R[3 * i + 2];
+    m2 = std::max(m2, dx * dx + dy * dy + dz * dz);
+  }
+  return m2;
 }
 
 long NeighborList::find(int32_t i, int32_t jj, bool* swapped) const {

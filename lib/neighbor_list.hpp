@@ -15,6 +15,7 @@
 #include "box.hpp"
 #include "vec3.hpp"
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -38,6 +39,11 @@ class NeighborList {
   bool needs_rebuild(const std::vector<Vec3>& pos) const { return needs_rebuild(pos, 0, pos.size()); }
   /// The same test for particles [b, e) only (threads test their own ranges).
   bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const;
+  /// The largest displacement of a particle since the last build (infinite before the first).
+  double max_displacement(const std::vector<Vec3>& pos) const { return std::sqrt(max_displacement2(pos, 0, pos.size())); }
+  /// The largest squared displacement among particles [b, e) (infinite before the first build).
+  double max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e) const;
+  double skin() const { return skin_; }
 
   size_t rows() const { return offset_.empty() ? 0 : offset_.size() - 1; }
   size_t size() const { return j_.size(); }

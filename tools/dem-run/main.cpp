@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   double t_end = NAN, frame_interval = 0.5;
   int64_t sample_interval = 100;
   int threads = 1;
+  int tile_steps = EngineParams{}.tile_steps;
   std::string verlet = "consistent";
   double skin = 0.1;
   int deflate = 0;
@@ -77,6 +78,9 @@ int main(int argc, char** argv) {
   app.add_option("--frame-interval", frame_interval, "time between frames")->check(CLI::PositiveNumber);
   app.add_option("--sample-interval", sample_interval, "steps per spring-series sample (0: none)")->check(CLI::NonNegativeNumber);
   app.add_option("--threads", threads, "OpenMP threads (results are bitwise reproducible for a fixed count)")->check(CLI::PositiveNumber);
+  app.add_option("--tile-steps", tile_steps,
+                 "steps advanced per time tile, slab by slab while the data is in cache (1: untiled; part of the run's results)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--verlet", verlet, "consistent (dashpots see full-step velocities) or standard")
       ->check(CLI::IsMember({"consistent", "standard"}));
   app.add_option("--skin", skin, "neighbour-list skin")->check(CLI::NonNegativeNumber);
@@ -125,6 +129,9 @@ int main(int argc, char** argv) {
       ep.neighbor.skin = f.marker("skin");
       ep.variant = f.marker("verlet_standard") == 1 ? VerletVariant::standard : VerletVariant::consistent;
       ep.threads = app.count("--threads") ? threads : static_cast<int>(f.marker("threads"));
+      // Streams from before the tiles were stepped one step at a time.
+      const double tiles = f.marker("tile_steps");
+      ep.tile_steps = app.count("--tile-steps") ? tile_steps : std::isnan(tiles) ? 1 : static_cast<int>(tiles);
       end_step = static_cast<int64_t>(f.marker("end_step"));
       // Resume from the last regular frame: an interrupt frame is off the frame grid.
       const std::vector<int64_t> steps = f.steps();
@@ -150,6 +157,7 @@ int main(int argc, char** argv) {
       writer = std::make_unique<SnapshotWriter>(SnapshotWriter::append(partial, static_cast<size_t>(keep)));
       writer->set_marker("end_step", static_cast<double>(end_step));
       writer->set_marker("threads", ep.threads);
+      writer->set_marker("tile_steps", ep.tile_steps);
     } else {
       if (out_path.empty()) throw UsageError("--output is required");
       if (std::isnan(t_end) && !init_only) throw UsageError("--t-end is required");
@@ -169,6 +177,7 @@ int main(int argc, char** argv) {
       }
       apply_overrides(app, ov, st, start);
       ep.threads = threads;
+      ep.tile_steps = tile_steps;
       ep.sample_interval = sample_interval;
       ep.neighbor.skin = skin;
       ep.variant = verlet == "standard" ? VerletVariant::standard : VerletVariant::consistent;
@@ -205,6 +214,7 @@ int main(int argc, char** argv) {
       writer->set_marker("skin", ep.neighbor.skin);
       writer->set_marker("verlet_standard", ep.variant == VerletVariant::standard ? 1 : 0);
       writer->set_marker("threads", ep.threads);
+      writer->set_marker("tile_steps", ep.tile_steps);
       writer->set_marker("end_step", static_cast<double>(end_step));
       out = std::make_unique<StreamOutput<SnapshotWriter>>(writer.get(), &book);
       out->frame(engine.frame());
@@ -229,9 +239,10 @@ int main(int argc, char** argv) {
       struct rusage ru;
       getrusage(RUSAGE_SELF, &ru);
       const double steps = static_cast<double>(engine.step() - first);
-      std::fprintf(stderr, "dem-run: timing threads=%d steps=%.0f moving=%zu loop_s=%.4f particle_steps_per_s=%.6g contacts_per_particle=%.4f peak_rss_mb=%.1f\n",
+      std::fprintf(stderr, "dem-run: timing threads=%d steps=%.0f moving=%zu loop_s=%.4f particle_steps_per_s=%.6g contacts_per_particle=%.4f peak_rss_mb=%.1f "
+                   "tile_steps=%d list_builds=%zu late_rebuilds=%zu\n",
                    ep.threads, steps, moving, loop_s, steps * static_cast<double>(moving) / loop_s, engine.contacts_per_particle(),
-                   static_cast<double>(ru.ru_maxrss) / 1024.0);
+                   static_cast<double>(ru.ru_maxrss) / 1024.0, ep.tile_steps, engine.neighbors().builds(), engine.late_rebuilds());
     }
     // The steady-state marker: see steady_time() (scenario.hpp) for the rule.
     const double t_steady = book.steady();
