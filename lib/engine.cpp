@@ -1073,8 +1073,9 @@ void Engine::partition_slabs() {
   for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
   for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
   slab_sums_.resize(ns * static_cast<size_t>(tile_steps_));
-  flow_.resize(n_);
-  tlow_.resize(n_);
+  split_sums_ = nthreads_ == 2;
+  flow_.resize(split_sums_ ? n_ : 0);
+  tlow_.resize(split_sums_ ? n_ : 0);
   choose_split();
 }
 
@@ -1100,8 +1101,7 @@ bool Engine::tiled() const {
 }
 
 void Engine::slab_forces(bool record, double disp_dt) {
-  // The forces of the current positions summed as the tiles sum them (own slab's pairs, then
-  // the slab below's), in one thread.
+  // The forces of the current positions summed as the tiles sum them, in one thread.
   const size_t ns = slab_.size() - 1;
   std::fill(f_.begin(), f_.end(), Vec3{});
   std::fill(t_.begin(), t_.end(), Vec3{});
@@ -1110,18 +1110,19 @@ void Engine::slab_forces(bool record, double disp_dt) {
   tcontacts_[0].clear();
   for (size_t q = 0; q < ns; ++q) {
     ThreadSums part;
-    pair_rows(0, slab_[q], slab_[q + 1], slab_[q], slab_[q + 1], record, false, disp_dt, part, lo, hi, flow_.data(),
-              tlow_.data());
+    const size_t own0 = split_sums_ ? slab_[q] : 0, own1 = split_sums_ ? slab_[q + 1] : n_;
+    pair_rows(0, slab_[q], slab_[q + 1], own0, own1, record, false, disp_dt, part, lo, hi, flow_.data(), tlow_.data());
     sums.dissipation += part.dissipation;
     sums.loss += part.loss;
     sums.elastic += part.elastic;
     sums.contacts += part.contacts;
   }
-  for (size_t i = 0; i < n_; ++i) {
-    f_[i] += flow_[i];
-    t_[i] += tlow_[i];
-    flow_[i] = tlow_[i] = Vec3{};
-  }
+  if (split_sums_)
+    for (size_t i = 0; i < n_; ++i) {
+      f_[i] += flow_[i];
+      t_[i] += tlow_[i];
+      flow_[i] = tlow_[i] = Vec3{};
+    }
   body_forces(0, n_);
   dissipated_ += sums.loss;
   last_dissipation_power_ = sums.dissipation;
@@ -1222,11 +1223,12 @@ void Engine::tile_drift(int tid, size_t q, int t) {
 }
 
 void Engine::tile_pairs(int tid, size_t q, int t) {
-  // Forces on the slab's own particles go to f_, t_; on the slab above to flow_, tlow_.
+  // Two threads: forces on the slab's own particles go to f_, t_, on the slab above to flow_,
+  // tlow_.  One thread: all to f_, t_.
   ThreadSums sums;
   size_t lo = n_, hi = 0;
-  pair_rows(tid, slab_[q], slab_[q + 1], slab_[q], slab_[q + 1], false, false, dt_, sums, lo, hi, flow_.data(),
-            tlow_.data());
+  const size_t own0 = split_sums_ ? slab_[q] : 0, own1 = split_sums_ ? slab_[q + 1] : n_;
+  pair_rows(tid, slab_[q], slab_[q + 1], own0, own1, false, false, dt_, sums, lo, hi, flow_.data(), tlow_.data());
   LevelSums& L = slab_sums(q, t);
   L.dissipation = sums.dissipation;
   L.loss = sums.loss;
@@ -1234,19 +1236,22 @@ void Engine::tile_pairs(int tid, size_t q, int t) {
 }
 
 void Engine::tile_kick(int tid, size_t q, int t, bool last) {
-  // A particle's force is the sum over its own slab's pairs plus that over the pairs of the
-  // slab below, each in row order and added in this order: the same for any thread count or
-  // split.
+  // Two threads: a particle's force is the sum over its own slab's pairs plus that over the
+  // pairs of the slab below, each in row order and added in this order, whichever thread
+  // summed them: the same for any split.  One thread sums them in row order into one sum,
+  // as the untiled loop does.
   const size_t b = slab_[q], e = slab_[q + 1];
-  Vec3* F = f_.data();
-  Vec3* T = t_.data();
-  Vec3* FL = flow_.data();
-  Vec3* TL = tlow_.data();
-  for (size_t j = b; j < e; ++j) {
-    F[j] += FL[j];
-    T[j] += TL[j];
-    FL[j] = Vec3{};
-    TL[j] = Vec3{};
+  if (split_sums_) {
+    Vec3* F = f_.data();
+    Vec3* T = t_.data();
+    Vec3* FL = flow_.data();
+    Vec3* TL = tlow_.data();
+    for (size_t j = b; j < e; ++j) {
+      F[j] += FL[j];
+      T[j] += TL[j];
+      FL[j] = Vec3{};
+      TL[j] = Vec3{};
+    }
   }
   body_forces(b, e);
   slab_sums(q, t).final_work = final_kick(b, e);
