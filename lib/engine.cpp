@@ -13,8 +13,6 @@
 #include <algorithm>
 #include <atomic>
 #include <thread>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -164,6 +162,8 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   nthreads_ = p.threads;
   if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
   tile_steps_ = p.tile_steps;
+  if (!(p.thread1_speed >= 0)) throw UsageError("thread 1's speed must be >= 0");
+  if (p.thread1_speed > 0) split_rate_[1] = p.thread1_speed;
   tf_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tt_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tcontacts_.assign(nthreads_, ContactList{});
@@ -222,17 +222,24 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
 }
 
 void Engine::rebuild() {
-  for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
-  std::vector<int32_t>& old_to_new = order_scratch_;
-  sort_spatially(old_to_new);
-  expand_per_coordinate();
-  nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &old_to_new);
-  pair_constants();
-  sync_pair_flags();
-  partition_rows();
-  partition_slabs();
-  late_trip_ = false;
-  tile_d2_ = -1;
+  // Called by every thread of a team, or outside any parallel region: the neighbour list's
+  // rows are built by all the threads, the rest by one.
+#pragma omp single
+  {
+    for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
+    sort_spatially(order_scratch_);
+    expand_per_coordinate();
+  }
+  nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &order_scratch_);
+#pragma omp single
+  {
+    pair_constants();
+    sync_pair_flags();
+    partition_rows();
+    partition_slabs();
+    late_trip_ = false;
+    tile_d2_ = -1;
+  }
 }
 
 namespace {
@@ -1013,9 +1020,10 @@ void Engine::run(int64_t n, bool record_last) {
           moved = moved || tkick_[static_cast<size_t>(t)].moved;
         }
         work_ext_ += kd;
-        if (moved) rebuild();
+        rebuild_due_ = moved;
         recording_ = record_last && s == n - 1;
       }
+      if (rebuild_due_) rebuild();
       force_pass(tid, recording_, dt_);
       const size_t f0 = row_split_[static_cast<size_t>(tid)], f1 = row_split_[static_cast<size_t>(tid) + 1];
       mine.final_work = final_kick(f0, f1);
@@ -1190,7 +1198,11 @@ void Engine::run_tiled(int64_t n) {
 #pragma omp single
       {
         levels = static_cast<int>(std::min<int64_t>(tile_steps_, left));
-        if (levels > 0 && (late_trip_ || tile_rebuild_due(levels))) rebuild();
+        rebuild_due_ = levels > 0 && (late_trip_ || tile_rebuild_due(levels));
+      }
+      if (rebuild_due_) rebuild();
+#pragma omp single
+      {
         iface_d_.store(0, std::memory_order_relaxed);
         iface_p_.store(0, std::memory_order_relaxed);
         std::fill(slab_sums_.begin(), slab_sums_.end(), LevelSums{});
@@ -1354,7 +1366,7 @@ void Engine::finish_tile(int levels) {
     tile_d2_ = std::max(tile_d2_, k.d2);
     k.v2 = k.d2 = 0;
   }
-  if (nthreads_ == 2 && tile_split_ < slab_.size() - 1) {
+  if (nthreads_ == 2 && tile_split_ < slab_.size() - 1 && p_.thread1_speed == 0) {
     // The threads' speeds (estimated cost per busy second), smoothed over tiles, steer the split.
     double c0 = 0, c1 = 0;
     for (size_t q = 0; q < slab_cost_.size(); ++q) (q < tile_split_ ? c0 : c1) += slab_cost_[q];

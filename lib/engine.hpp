@@ -33,6 +33,9 @@ struct EngineParams {
   /// Steps advanced per time tile (1: one step at a time over all particles).  Tiles apply to
   /// 1 or 2 threads without a spring series; results depend on it (it is part of the run).
   int tile_steps = 8;
+  /// Two threads in tiles: 0 to split the slabs by the threads' measured speeds; > 0 to fix
+  /// thread 1's speed relative to thread 0's (the results do not depend on the split).
+  double thread1_speed = 0;
   int64_t sample_interval = 0;   ///< M: steps per spring-series sample (0: no series)
   double overlap_tolerance = 0.05;  ///< largest initial overlap accepted, relative to the smaller radius
 };
@@ -49,7 +52,8 @@ class Engine {
   /// The current state as a frame (contacts as recorded by the last run(..., true), if any).
   Frame frame() const;
   /// Rebuilds the neighbour list now (done after every written frame so that a resumed run
-  /// continues with the same list).
+  /// continues with the same list).  Inside a parallel region every thread of the team calls
+  /// it (not from within a single).
   void rebuild();
 
   double time() const { return time_; }
@@ -59,6 +63,8 @@ class Engine {
   const NeighborList& neighbors() const { return nl_; }
   /// The row slabs of the time tiles (slab s: rows [slabs()[s], slabs()[s+1]), internal order).
   const std::vector<size_t>& slabs() const { return slab_; }
+  /// Two threads in tiles: the first slab of thread 1's share.
+  size_t tile_split() const { return tile_split_; }
   /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
@@ -218,6 +224,7 @@ class Engine {
   };
   std::vector<ThreadKick> tkick_;       ///< per thread: its kicks' work and whether its particles left the skin
   bool recording_ = false;              ///< the current step records its contacts
+  bool rebuild_due_ = false;            ///< a particle left the skin: rebuild before the forces
 
   // spring series
   std::vector<int32_t> tracked_;

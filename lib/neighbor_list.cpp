@@ -2,6 +2,8 @@
 
 #include "errors.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -35,6 +37,21 @@ inline int image_code(int sx, int sy, int sz) { return (sx + 1) * 9 + (sy + 1) *
 void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
                          const std::vector<uint8_t>& fixed, const NeighborListParams& p,
                          const std::vector<int32_t>* old_to_new) {
+  // The setup (cells) in one thread, the rows split between the threads of the calling team
+  // (each into its own part), then the parts joined in row order: the list is the same for any
+  // number of threads.
+#pragma omp single
+  prepare(box, pos, radius, fixed, p, old_to_new, omp_get_num_threads());
+  const size_t n = pos.size(), nt = parts_.size(), t = static_cast<size_t>(omp_get_thread_num());
+  fill_rows(box, pos, radius, fixed, n * t / nt, n * (t + 1) / nt, parts_[t]);
+#pragma omp barrier
+#pragma omp single
+  join(pos);
+}
+
+void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+                           const std::vector<uint8_t>& fixed, const NeighborListParams& p,
+                           const std::vector<int32_t>* old_to_new, int threads) {
   const size_t n = pos.size();
   skin_ = p.skin;
   // The springs to carry over: only pairs in contact have one (others are exactly zero).
@@ -62,7 +79,12 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     size_t q = static_cast<size_t>(std::ceil(p.small_quantile * static_cast<double>(n))) ;
     q = std::min(std::max<size_t>(q, 1), n) - 1;
     std::nth_element(r.begin(), r.begin() + static_cast<long>(q), r.end());
+    // Radii a little above the quantile are binned as small too (cells at most 25 % wider):
+    // in a polydisperse bulk they are many, and a large particle's row holds partners below it,
+    // which keeps the time tiles' slabs from being cut there (Engine::partition_slabs).
+    const double limit = p.small_margin * r[q];
     r_small = r[q];
+    for (double x : r) r_small = x <= limit ? std::max(r_small, x) : r_small;
   }
   large_.clear();
   double r_max = r_small;
@@ -124,7 +146,27 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     cell_fixed_[at] = fixed[i];
   }
 
+  for (int k = 0; k < 3; ++k) { nc_[k] = nc[k]; lo_[k] = lo[k]; cl_[k] = cl[k]; }
+  r_small_ = r_small;
   offset_.assign(n + 1, 0);
+  parts_.resize(static_cast<size_t>(threads));
+}
+
+void NeighborList::fill_rows(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+                             const std::vector<uint8_t>& fixed, size_t row_begin, size_t row_end, Part& part) {
+  part.begin = row_begin;
+  part.end = row_end;
+  std::vector<int32_t>& jv = part.j;
+  std::vector<uint8_t>& iv = part.image;
+  const int* nc = nc_;
+  const double* lo = lo_;
+  const double* cl = cl_;
+  const double r_small = r_small_;
+  auto cell_coord = [&](const Vec3& x, int k) {
+    int c = static_cast<int>(std::floor((x[k] - lo[k]) / cl[k]));
+    return std::min(std::max(c, 0), nc[k] - 1);
+  };
+  auto cell_index = [&](int cx, int cy, int cz) { return (static_cast<size_t>(cz) * nc[1] + cy) * nc[0] + cx; };
   size_t count = 0;
   const double len[3] = {box.length(0), box.length(1), box.length(2)};
   const double half[3] = {0.5 * len[0], 0.5 * len[1], 0.5 * len[2]};
@@ -141,9 +183,9 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     const int sx = image_of(d.x, 0), sy = image_of(d.y, 1), sz = image_of(d.z, 2);
     const double cut = radius[i] + radius[jj] + skin_;
     if (norm2(d) < cut * cut) {
-      if (j_.size() <= count) { j_.resize(2 * count + 64); image_.resize(2 * count + 64); }
-      j_[count] = static_cast<int32_t>(jj);
-      image_[count] = static_cast<uint8_t>(image_code(sx, sy, sz));
+      if (jv.size() <= count) { jv.resize(2 * count + 64); iv.resize(2 * count + 64); }
+      jv[count] = static_cast<int32_t>(jj);
+      iv[count] = static_cast<uint8_t>(image_code(sx, sy, sz));
       ++count;
     }
   };
@@ -154,7 +196,7 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
   int reach_small[3];
   reach_of(2 * r_small + skin_, reach_small);
   int cx_list[4096], cy_list[4096], cz_list[4096];
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t i = row_begin; i < row_end; ++i) {
     const bool large = is_large_[i] != 0;
     const int c0 = cell_coord(pos[i], 0), c1 = cell_coord(pos[i], 1), c2 = cell_coord(pos[i], 2);
     int reach[3] = {reach_small[0], reach_small[1], reach_small[2]};
@@ -176,12 +218,12 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
           const size_t m0 = cell_start_[cell_index(cx_list[e], cy_list[b], cz_list[a])];
           const size_t m1 = cell_start_[cell_index(cx_list[e1 - 1], cy_list[b], cz_list[a]) + 1];
           e = e1;
-          if (j_.size() < count + (m1 - m0)) {
-            j_.resize(2 * (count + (m1 - m0)) + 64);
-            image_.resize(j_.size());
+          if (jv.size() < count + (m1 - m0)) {
+            jv.resize(2 * (count + (m1 - m0)) + 64);
+            iv.resize(jv.size());
           }
-          int32_t* jo = j_.data();
-          uint8_t* io = image_.data();
+          int32_t* jo = jv.data();
+          uint8_t* io = iv.data();
           for (size_t m = m0; m < m1; ++m) {
             const int32_t jj = cell_members_[m];
             const Pos4& q = cell_pos_[m];
@@ -198,10 +240,23 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
     if (large)
       for (int32_t jj : large_)
         if (static_cast<size_t>(jj) > i) try_pair(i, static_cast<size_t>(jj));
-    offset_[i + 1] = count;
+    offset_[i + 1] = count;  // within the part; join() adds the part's base
   }
-  j_.resize(count);
-  image_.resize(count);
+  part.count = count;
+}
+
+void NeighborList::join(const std::vector<Vec3>& pos) {
+  size_t total = 0;
+  for (const Part& q : parts_) total += q.count;
+  j_.resize(total);
+  image_.resize(total);
+  size_t base = 0;
+  for (const Part& q : parts_) {
+    std::copy(q.j.begin(), q.j.begin() + static_cast<long>(q.count), j_.begin() + static_cast<long>(base));
+    std::copy(q.image.begin(), q.image.begin() + static_cast<long>(q.count), image_.begin() + static_cast<long>(base));
+    for (size_t i = q.begin; i < q.end; ++i) offset_[i + 1] += base;
+    base += q.count;
+  }
 
   // Carry the contact history over, pair by pair (a pair stored the other way round has the
   // opposite spring: it is the displacement of the row particle relative to the other).

@@ -3,7 +3,7 @@
 /// Half Verlet list with a skin, built from a two-level (hierarchical) cell grid, carrying the
 /// tangential contact history of each pair.
 ///
-/// Particles up to the 95th-percentile radius ("small", the bulk and base) are binned in
+/// Particles up to 1.25 times the 95th-percentile radius ("small", the bulk and base) are binned in
 /// cells of size 2 r_small + skin; each small particle scans its 27 neighbouring cells.  The
 /// few "large" particles (intruders) scan the cells within their own reach instead, and large
 /// pairs are found by direct search, so one S = 3.2 intruder does not inflate the cells of
@@ -24,6 +24,7 @@ namespace gs {
 struct NeighborListParams {
   double skin = 0.1;
   double small_quantile = 0.95;  ///< radii up to this quantile (by count) are binned as "small"
+  double small_margin = 1.25;    ///< ... and radii up to this factor above that quantile's radius
 };
 
 class NeighborList {
@@ -31,6 +32,8 @@ class NeighborList {
   /// Builds the list; history of pairs present before is carried over, others start at zero.
   /// `pos` must already be wrapped into the box along periodic directions.  If the particles
   /// were reordered since the last build, `old_to_new` maps their previous indices to the new.
+  /// Inside an OpenMP parallel region every thread of the team must call it (the rows are
+  /// split between them); the list is the same for any number of threads.
   void build(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
              const std::vector<uint8_t>& fixed, const NeighborListParams& p,
              const std::vector<int32_t>* old_to_new = nullptr);
@@ -86,6 +89,23 @@ class NeighborList {
   std::vector<size_t> cell_start_, fill_;
   std::vector<Pos4> cell_pos_;
   std::vector<uint8_t> cell_fixed_;
+  // the grid of the current build
+  int nc_[3] = {1, 1, 1};
+  double lo_[3] = {0, 0, 0}, cl_[3] = {1, 1, 1};
+  double r_small_ = 0;
+  /// One thread's rows [begin, end) of a build: their pairs, before they are joined.
+  struct Part {
+    size_t begin = 0, end = 0, count = 0;
+    std::vector<int32_t> j;
+    std::vector<uint8_t> image;
+  };
+  std::vector<Part> parts_;
+  void prepare(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+               const std::vector<uint8_t>& fixed, const NeighborListParams& p,
+               const std::vector<int32_t>* old_to_new, int threads);
+  void fill_rows(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+                 const std::vector<uint8_t>& fixed, size_t row_begin, size_t row_end, Part& part);
+  void join(const std::vector<Vec3>& pos);
 };
 
 }  // namespace gs

@@ -61,12 +61,14 @@ check "two runs with 2 threads are bitwise identical" same_frames "$TMP/t2a.h5" 
 # through, at 1 and 2 threads (2 threads: two wavefronts meeting at a slab boundary).
 tiled=(--scenario chute --lx 10 --ly 7 --lz 30 --n-bulk 1200 --tc 0.02 --frame-interval 0.1 --seed 3 --sample-interval 0)
 for th in 1 2; do
-  $DR "${tiled[@]}" --t-end 1 --threads $th -o "$TMP/tfull$th.h5" -q --timing 2> "$TMP/tfull$th.log" || not_ok "tiled run, $th threads"
+  t0=$(date +%s%N)
+  $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tfull$th.h5" -q --timing 2> "$TMP/tfull$th.log" || not_ok "tiled run, $th threads"
+  tms=$(( ($(date +%s%N) - t0) / 1000000 ))
   check "the run without a series used tiles of 8 steps ($th threads)" grep -q "tile_steps=8 .*late_rebuilds=0" "$TMP/tfull$th.log"
   rm -f "$TMP/tcut$th.h5"*
-  $DR "${tiled[@]}" --t-end 1 --threads $th -o "$TMP/tcut$th.h5" -q &
+  $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tcut$th.h5" -q &
   pid=$!
-  sleep "$(awk -v ms=$ms -v r=$RANDOM 'BEGIN { printf "%.3f", ms * (0.05 + 0.2 * r / 32768) / 1000 }')"
+  sleep "$(awk -v ms=$tms -v r=$RANDOM 'BEGIN { printf "%.3f", ms * (0.3 + 0.5 * r / 32768) / 1000 }')"
   kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
   if [ -f "$TMP/tcut$th.h5.partial" ]; then
     $DR --resume "$TMP/tcut$th.h5" -q || not_ok "resume of the tiled run ($th threads)"
@@ -74,13 +76,17 @@ for th in 1 2; do
   else
     ok "kill of the tiled run came after its end ($th threads)"
   fi
-  $DR "${tiled[@]}" --t-end 0.5 --threads $th -o "$TMP/tshort$th.h5" -q
-  $DR --resume "$TMP/tshort$th.h5" --t-end 1 -q
+  $DR "${tiled[@]}" --t-end 1.5 --threads $th -o "$TMP/tshort$th.h5" -q
+  $DR --resume "$TMP/tshort$th.h5" --t-end 3 -q
   check "tiled run extended is bitwise identical ($th threads)" h5diff -q "$TMP/tfull$th.h5" "$TMP/tshort$th.h5" /frames /frames
 done
-$DR "${tiled[@]}" --t-end 1 --tile-steps 1 -o "$TMP/tuntiled.h5" -q
-check "tiles and single steps give the same flow (kinetic energy within 1e-6 after 1000 steps)" \
+$DR "${tiled[@]}" --t-end 3 --tile-steps 1 -o "$TMP/tuntiled.h5" -q
+# Tiles rebuild the list up to a tile earlier, which changes the order of some sums: the
+# two flows part by rounding that chaos amplifies (kinetic energies 1e-9..1e-8 apart at t = 3..4).
+check "tiles and single steps give the same flow (kinetic energy within 1e-6 at t = 3)" \
   $PY -c "import h5py,sys; a=h5py.File('$TMP/tfull1.h5','r')['frames/kinetic'][-1]; b=h5py.File('$TMP/tuntiled.h5','r')['frames/kinetic'][-1]; sys.exit(0 if abs(a/b-1) < 1e-6 else 1)"
+check "one and two threads give the same flow (kinetic energy within 1e-6 at t = 3)" \
+  $PY -c "import h5py,sys; a=h5py.File('$TMP/tfull1.h5','r')['frames/kinetic'][-1]; b=h5py.File('$TMP/tfull2.h5','r')['frames/kinetic'][-1]; sys.exit(0 if abs(a/b-1) < 1e-6 else 1)"
 
 # --- Golden file: 30 free particles on a rough base, starting as a touching lattice (gap 0)
 # so that contacts form at once; 4000 steps (settling onto the base), frames every 1000 steps.

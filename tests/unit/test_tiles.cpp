@@ -1,0 +1,213 @@
+// The time-tiled step loop of the engine (Engine::run with tile_steps > 1): its slabs, and that
+// it computes what the one-step-at-a-time loop computes.
+#include "engine.hpp"
+#include "units.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace gs;
+
+namespace {
+
+struct Scene {
+  StaticData st;
+  Frame f;
+  void add(double r, Vec3 x, Vec3 v, bool fixed) {
+    const double m = kPaperDensity * sphere_volume(r);
+    st.particles.add(static_cast<int64_t>(st.particles.size()), r, m, 0, fixed, 0, 0);
+    f.position.push_back(x);
+    f.velocity.push_back(v);
+    f.omega.push_back({});
+  }
+};
+
+/// A column periodic in x and y on a fixed base: a jittered lattice of bulk spheres (d = 0.9
+/// to 1.1) falling under gravity, with one sphere of d = 3 among them (its row holds partners
+/// below it).  Deep enough for ~15 slabs.
+Scene column(unsigned seed) {
+  Scene s;
+  PairParams p;
+  p.tc = 0.005;
+  p.rc = 0.5;
+  p.mu = 0.5;
+  s.st.materials.add("bulk", kPaperDensity, p);
+  const double a = 1.12, L = 6 * a;
+  Box& b = s.st.setup.box;
+  b.lo = {0, 0, 0};
+  b.hi = {L, L, 40};
+  b.periodic[0] = b.periodic[1] = true;
+  b.periodic[2] = false;
+  s.st.setup.gravity = {2, 0, -9.81};
+  s.st.setup.dt = 1e-4;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int ix = 0; ix < 6; ++ix)
+    for (int iy = 0; iy < 6; ++iy) s.add(0.45, {(ix + 0.5) * a, (iy + 0.5) * a, 0.45}, {}, true);
+  const Vec3 big{3 * a, 3 * a, 9.5 * a};
+  s.add(1.5, big, {}, false);
+  for (int iz = 1; iz < 20; ++iz)
+    for (int ix = 0; ix < 6; ++ix)
+      for (int iy = 0; iy < 6; ++iy) {
+        const Vec3 x{(ix + 0.5) * a + 0.03 * u(rng), (iy + 0.5) * a + 0.03 * u(rng), 0.45 + iz * a + 0.03 * u(rng)};
+        if (norm(x - big) < 1.5 + 0.55 + 0.05) continue;
+        s.add(0.5 + 0.05 * u(rng), x, {0.5 * u(rng), 0.5 * u(rng), 0.5 * u(rng)}, false);
+      }
+  return s;
+}
+
+EngineParams params(int threads, int tiles, double skin) {
+  EngineParams p;
+  p.threads = threads;
+  p.tile_steps = tiles;
+  p.neighbor.skin = skin;
+  return p;
+}
+
+/// The column after 10 000 steps (1 time unit): fallen into contact, still moving.
+Frame settled() {
+  Scene s = column(3);
+  Engine e(s.st, s.f, params(1, 1, 0.1));
+  e.run(10000, true);
+  return e.frame();
+}
+
+void expect_same_state(const Engine& a, const Engine& b) {
+  EXPECT_EQ(a.position(), b.position());
+  EXPECT_EQ(a.velocity(), b.velocity());
+  EXPECT_EQ(a.angular_velocity(), b.angular_velocity());
+  EXPECT_EQ(a.force(), b.force());
+  EXPECT_EQ(a.torque(), b.torque());
+}
+
+}  // namespace
+
+// Every pair of the list joins a slab to itself or to the next one up, and a pair stored
+// with its partner below (the large sphere's row) stays inside one slab: what lets a tile
+// advance slab q to step t + 1 as soon as slabs q - 1, q and q + 1 reached step t.
+TEST(Tiles, PairsJoinOnlyASlabAndTheNextAndBackPairsStayInTheirSlab) {
+  const Frame start = settled();
+  Scene s = column(3);
+  Engine e(s.st, start, params(1, 8, 0.1));
+  for (int round = 0; round < 2; ++round) {
+    const std::vector<size_t>& sl = e.slabs();
+    ASSERT_GE(sl.size(), 8u) << "the column should give several slabs";
+    ASSERT_EQ(sl.front(), 0u);
+    ASSERT_EQ(sl.back(), e.size());
+    std::vector<size_t> slab_of(e.size());
+    for (size_t q = 0; q + 1 < sl.size(); ++q) {
+      ASSERT_LT(sl[q], sl[q + 1]);
+      for (size_t i = sl[q]; i < sl[q + 1]; ++i) slab_of[i] = q;
+    }
+    const NeighborList& nl = e.neighbors();
+    size_t back = 0;
+    for (size_t i = 0; i < e.size(); ++i)
+      for (size_t k = nl.begin(i); k < nl.end(i); ++k) {
+        const size_t j = static_cast<size_t>(nl.j(k));
+        if (j < i) {
+          ++back;
+          EXPECT_EQ(slab_of[j], slab_of[i]) << "back pair " << i << " " << j;
+        } else {
+          EXPECT_LE(slab_of[j], slab_of[i] + 1) << "pair " << i << " " << j;
+        }
+      }
+    EXPECT_GT(back, 0u) << "the large sphere's row should hold partners below it";
+    e.run(2000);  // rebuilt lists, new slabs
+  }
+}
+
+// One thread: a tile sums each particle's forces in row order, as the one-step loop does, so
+// while neither rebuilds its list (a wide skin) the two give the same state to the bit, and
+// record the same contacts in the same order.  Only the energy sums are added in another order.
+TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) {
+  const Frame start = settled();
+  Scene s = column(3);
+  Engine steps(s.st, start, params(1, 1, 0.5));
+  Engine tiles(s.st, start, params(1, 8, 0.5));
+  const size_t b0 = steps.neighbors().builds(), b1 = tiles.neighbors().builds();
+  steps.run(101, true);
+  tiles.run(101, true);
+  ASSERT_EQ(steps.neighbors().builds(), b0) << "premise: no rebuild in the window";
+  ASSERT_EQ(tiles.neighbors().builds(), b1) << "premise: no rebuild in the window";
+  EXPECT_GT(tiles.contacts_per_particle(), 1.0);
+  expect_same_state(steps, tiles);
+  const ContactList a = steps.frame().contacts, b = tiles.frame().contacts;
+  EXPECT_EQ(a.i, b.i);
+  EXPECT_EQ(a.j, b.j);
+  EXPECT_EQ(a.force_normal, b.force_normal);
+  EXPECT_EQ(a.spring, b.spring);
+  const Diagnostics da = steps.diagnostics(), db = tiles.diagnostics();
+  // Sums of ~200 steps of ~3000 terms in another order: relative rounding ~1e-13.
+  EXPECT_NEAR(db.dissipated, da.dissipated, 1e-10 * std::fabs(da.dissipated));
+  EXPECT_NEAR(db.work_external, da.work_external, 1e-10 * std::fabs(da.work_external));
+  EXPECT_EQ(tiles.late_rebuilds(), 0u);
+}
+
+// Two threads: two wavefronts meet at a slab boundary that follows the threads' speeds.  A
+// force is the sum over its own slab's pairs plus the sum over the slab below's, whichever
+// thread formed them, so the results do not depend on where the boundary is.
+TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) {
+  const Frame start = settled();
+  Scene s = column(3);
+  EngineParams slow = params(2, 8, 0.1), fast = params(2, 8, 0.1);
+  slow.thread1_speed = 0.4;
+  fast.thread1_speed = 2.5;
+  Engine a(s.st, start, slow);
+  Engine b(s.st, start, fast);
+  std::printf("slabs %zu, split %zu (thread 1 slow) and %zu (fast)\n", a.slabs().size() - 1, a.tile_split(), b.tile_split());
+  EXPECT_GT(a.tile_split(), b.tile_split()) << "the speeds should move the split";
+  const size_t b0 = a.neighbors().builds();
+  a.run(1000, true);
+  b.run(1000, true);
+  EXPECT_GT(a.neighbors().builds(), b0 + 2) << "the window should include rebuilds";
+  EXPECT_GT(a.contacts_per_particle(), 1.0);
+  expect_same_state(a, b);
+  EXPECT_EQ(a.diagnostics().dissipated, b.diagnostics().dissipated);
+  EXPECT_EQ(a.frame().contacts.i, b.frame().contacts.i);
+  EXPECT_EQ(a.late_rebuilds(), 0u);
+}
+
+// Two threads against one: the same physics, summed in another order.  The states start
+// 1 ulp apart and the difference grows with the packing's chaos; after 1000 steps it was
+// ~1e-13 in positions.  A pair missing or counted twice for one step would move a sphere by
+// ~F dt^2 / m ~ 1e-8 at once and far more after 1000 steps, so 1e-9 separates the two.
+TEST(Tiles, TwoThreadsAgreeWithOneToRounding) {
+  const Frame start = settled();
+  Scene s = column(3);
+  Engine one(s.st, start, params(1, 8, 0.1));
+  Engine two(s.st, start, params(2, 8, 0.1));
+  one.run(1000);
+  two.run(1000);
+  const std::vector<Vec3> x1 = one.position(), x2 = two.position();
+  double worst = 0;
+  for (size_t i = 0; i < x1.size(); ++i) worst = std::max(worst, norm(s.st.setup.box.minimum_image(x1[i] - x2[i])));
+  std::printf("1 vs 2 threads after 1000 steps: largest position difference %.2e\n", worst);
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_NEAR(two.diagnostics().kinetic, one.diagnostics().kinetic, 1e-9 * one.diagnostics().kinetic);
+}
+
+// Tiles against single steps over a longer run with rebuilds at different moments (a tile
+// rebuilds up to a tile early): the same flow, and the energy budget closes the same way.
+TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
+  const Frame start = settled();
+  Scene s = column(3);
+  auto budget = [](const Engine& e) {
+    const Diagnostics d = e.diagnostics();
+    return d.kinetic + d.rotational + d.elastic + d.dissipated - d.work_external;
+  };
+  double residual[2];
+  for (int k = 0; k < 2; ++k) {
+    Engine e(s.st, start, params(1, k == 0 ? 1 : 8, 0.1));
+    e.run(1, true);
+    const double b0 = budget(e);
+    e.run(4000, true);
+    residual[k] = std::fabs(budget(e) - b0) / e.diagnostics().dissipated;
+    EXPECT_EQ(e.late_rebuilds(), 0u);
+  }
+  std::printf("energy budget residual / dissipated: steps %.2e, tiles %.2e\n", residual[0], residual[1]);
+  // As Conservation.EnergyBudgetCloses: sliding is integrated to first order in dt (~2 %).
+  EXPECT_LT(residual[1], 0.02);
+  EXPECT_NEAR(residual[1], residual[0], 1e-3);
+}
