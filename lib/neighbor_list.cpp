@@ -4,6 +4,11 @@
 
 #include <omp.h>
 
+#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512BW__)
+#include <immintrin.h>
+#define GS_AVX512_CANDIDATES 1
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -134,15 +139,22 @@ void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const s
   }
   for (size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
   const size_t nsmall = cell_start_[ncell];
-  cell_members_.resize(nsmall);
-  cell_pos_.resize(nsmall);
-  cell_fixed_.resize(nsmall);
+  cell_members_.resize(nsmall + 8);
+  // Padded by a vector's width: the candidate loop loads whole vectors (masked).
+  cell_x_.resize(nsmall + 8);
+  cell_y_.resize(nsmall + 8);
+  cell_z_.resize(nsmall + 8);
+  cell_r_.resize(nsmall + 8);
+  cell_fixed_.resize(nsmall + 8);
   fill_.assign(cell_start_.begin(), cell_start_.end() - 1);
   for (size_t i = 0; i < n; ++i) {
     if (is_large_[i]) continue;
     const size_t at = fill_[static_cast<size_t>(cell_of_[i])]++;
     cell_members_[at] = static_cast<int32_t>(i);
-    cell_pos_[at] = {pos[i].x, pos[i].y, pos[i].z, radius[i]};
+    cell_x_[at] = pos[i].x;
+    cell_y_[at] = pos[i].y;
+    cell_z_[at] = pos[i].z;
+    cell_r_[at] = radius[i];
     cell_fixed_[at] = fixed[i];
   }
 
@@ -218,18 +230,51 @@ void NeighborList::fill_rows(const Box& box, const std::vector<Vec3>& pos, const
           const size_t m0 = cell_start_[cell_index(cx_list[e], cy_list[b], cz_list[a])];
           const size_t m1 = cell_start_[cell_index(cx_list[e1 - 1], cy_list[b], cz_list[a]) + 1];
           e = e1;
-          if (jv.size() < count + (m1 - m0)) {
+          if (jv.size() < count + (m1 - m0) + 8) {
             jv.resize(2 * (count + (m1 - m0)) + 64);
             iv.resize(jv.size());
           }
           int32_t* jo = jv.data();
           uint8_t* io = iv.data();
-          for (size_t m = m0; m < m1; ++m) {
+          size_t m = m0;
+#ifdef GS_AVX512_CANDIDATES
+          // Eight candidates at a time, the same arithmetic as the scalar loop below (so the
+          // same list): minimum image by compare and masked add, the kept ones compressed.
+          for (; m < m1; m += 8) {
+            const __mmask8 lanes = static_cast<__mmask8>(m1 - m >= 8 ? 0xff : (1u << (m1 - m)) - 1);
+            __m512d d[3] = {_mm512_sub_pd(_mm512_set1_pd(xi), _mm512_loadu_pd(&cell_x_[m])),
+                            _mm512_sub_pd(_mm512_set1_pd(yi), _mm512_loadu_pd(&cell_y_[m])),
+                            _mm512_sub_pd(_mm512_set1_pd(zi), _mm512_loadu_pd(&cell_z_[m]))};
+            __m256i code = _mm256_set1_epi32(13);
+            const int weight[3] = {9, 3, 1};
+            for (int k = 0; k < 3; ++k) {
+              if (!per[k]) continue;
+              const __mmask8 hi = _mm512_cmp_pd_mask(d[k], _mm512_set1_pd(half[k]), _CMP_GT_OQ);
+              const __mmask8 lo = _mm512_cmp_pd_mask(d[k], _mm512_set1_pd(-half[k]), _CMP_LT_OQ);
+              d[k] = _mm512_mask_sub_pd(d[k], hi, d[k], _mm512_set1_pd(len[k]));
+              d[k] = _mm512_mask_add_pd(d[k], lo, d[k], _mm512_set1_pd(len[k]));
+              code = _mm256_mask_sub_epi32(code, hi, code, _mm256_set1_epi32(weight[k]));
+              code = _mm256_mask_add_epi32(code, lo, code, _mm256_set1_epi32(weight[k]));
+            }
+            const __m512d r2 = _mm512_fmadd_pd(d[2], d[2], _mm512_fmadd_pd(d[1], d[1], _mm512_mul_pd(d[0], d[0])));
+            const __m512d cut = _mm512_add_pd(_mm512_add_pd(_mm512_set1_pd(ri), _mm512_loadu_pd(&cell_r_[m])), _mm512_set1_pd(skin_));
+            const __m256i jj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(&cell_members_[m]));
+            __mmask8 keep = static_cast<__mmask8>(lanes & _mm512_cmp_pd_mask(r2, _mm512_mul_pd(cut, cut), _CMP_LT_OQ) &
+                                                  _mm256_cmpgt_epi32_mask(jj, _mm256_set1_epi32(jmin)));
+            if (fi) {
+              const __m128i fx = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(&cell_fixed_[m]));
+              keep = static_cast<__mmask8>(keep & _mm_cmpeq_epi8_mask(fx, _mm_setzero_si128()));
+            }
+            _mm256_storeu_si256(reinterpret_cast<__m256i*>(jo + count), _mm256_maskz_compress_epi32(keep, jj));
+            _mm_storel_epi64(reinterpret_cast<__m128i*>(io + count), _mm256_cvtepi32_epi8(_mm256_maskz_compress_epi32(keep, code)));
+            count += static_cast<size_t>(__builtin_popcount(keep));
+          }
+#endif
+          for (; m < m1; ++m) {
             const int32_t jj = cell_members_[m];
-            const Pos4& q = cell_pos_[m];
-            double d[3] = {xi - q.x, yi - q.y, zi - q.z};
+            double d[3] = {xi - cell_x_[m], yi - cell_y_[m], zi - cell_z_[m]};
             const int sx = image_of(d[0], 0), sy = image_of(d[1], 1), sz = image_of(d[2], 2);
-            const double cut = ri + q.r + skin_;
+            const double cut = ri + cell_r_[m] + skin_;
             const bool keep = jj > jmin && !(fi && cell_fixed_[m]) && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut * cut;
             // Written unconditionally, kept by advancing the count: no unpredictable branch.
             jo[count] = jj;

@@ -83,11 +83,10 @@ class NeighborList {
   // reused buffers
   struct Carried { int32_t i, j; Vec3 h; };
   std::vector<Carried> carried_;
-  struct Pos4 { double x, y, z, r; };
   std::vector<uint8_t> is_large_;
   std::vector<int32_t> cell_of_, cell_members_;
   std::vector<size_t> cell_start_, fill_;
-  std::vector<Pos4> cell_pos_;
+  std::vector<double> cell_x_, cell_y_, cell_z_, cell_r_;  ///< binned particles' positions and radii, by cell
   std::vector<uint8_t> cell_fixed_;
   // the grid of the current build
   int nc_[3] = {1, 1, 1};
