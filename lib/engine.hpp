@@ -5,9 +5,10 @@
 /// over the half neighbour list, gravity, vertical springs, fixed particles.
 ///
 /// State is held as one array per particle property (SoA).  The step loop allocates
-/// nothing and makes no virtual calls; with OpenMP each thread accumulates pair forces into
-/// its own buffer and the buffers are summed in thread order, so results are bitwise
-/// reproducible for a fixed thread count.
+/// nothing and makes no virtual calls.  By default it runs in time tiles: slabs of rows
+/// advanced several steps in a wavefront while their data is in cache (docs/physics.md, "Time
+/// tiles").  Every sum is formed in an order fixed by the input and the thread count, so
+/// results are bitwise reproducible for a fixed thread count.
 #include "contact_law.hpp"
 #include "neighbor_list.hpp"
 #include "snapshot.hpp"
