@@ -11,6 +11,8 @@
 #endif
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <atomic>
 #include <thread>
 #include <cmath>
@@ -223,7 +225,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
 
 void Engine::rebuild() {
   // Called by every thread of a team, or outside any parallel region: the neighbour list's
-  // rows are built by all the threads, the rest by one.
+  // rows and the passes over the pairs are split between the threads, the rest done by one.
 #pragma omp single
   {
     for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
@@ -231,12 +233,12 @@ void Engine::rebuild() {
     expand_per_coordinate();
   }
   nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &order_scratch_);
+  pair_constants();
+  sync_pair_flags();
+  partition_rows();
+  partition_slabs();
 #pragma omp single
   {
-    pair_constants();
-    sync_pair_flags();
-    partition_rows();
-    partition_slabs();
     late_trip_ = false;
     tile_d2_ = -1;
   }
@@ -293,14 +295,19 @@ std::vector<Vec3> Engine::unpermuted(const std::vector<Vec3>& a) const {
 void Engine::pair_constants() {
   // Per pair of the list: its reduced mass and species-pair type (saves a division and
   // three scattered loads per contact and step).
-  const size_t np = nl_.size();
-  pair_mr_.resize(np);
-  pair_type_.resize(np);
-  pair_i_.resize(np);
-  pair_img_.resize(np);
-  pair_rs_.resize(np);
+  // (Like the other passes of a rebuild: called by every thread of a team, rows split.)
+#pragma omp single
+  {
+    const size_t np = nl_.size();
+    pair_mr_.resize(np);
+    pair_type_.resize(np);
+    pair_i_.resize(np);
+    pair_img_.resize(np);
+    pair_rs_.resize(np);
+  }
   const uint8_t* img = nl_.image_data();
   const size_t ns = static_cast<size_t>(table_.n);
+#pragma omp for schedule(static)
   for (size_t i = 0; i < n_; ++i)
     for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
       const size_t j = static_cast<size_t>(nl_.j(k));
@@ -317,7 +324,9 @@ void Engine::pair_constants() {
 
 void Engine::sync_pair_flags() {
   const size_t np = nl_.size();
+#pragma omp single
   pair_flag_.resize(np);
+#pragma omp for schedule(static)
   for (size_t k = 0; k < np; ++k) pair_flag_[k] = nl_.history(k) != Vec3{} ? 1 : 0;
 }
 
@@ -327,15 +336,22 @@ void Engine::partition_rows() {
   // ~3 per list pair (flags pass), ~50 per contact (staging, kernel, accumulation) and ~20 per
   // particle (kicks, body forces); the contacts are the pairs holding a spring now.
   constexpr double kPairCost = 3, kContactCost = 50, kRowCost = 20;
-  row_split_.assign(nthreads_ + 1, 0);
+#pragma omp single
   row_cost_.resize(n_);
-  double total = 0;
+#pragma omp for schedule(static)
   for (size_t i = 0; i < n_; ++i) {
     double c = kRowCost;
     for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) c += kPairCost + (pair_flag_[k] ? kContactCost : 0.0);
     row_cost_[i] = c;
-    total += c;
   }
+#pragma omp single
+  split_rows();
+}
+
+void Engine::split_rows() {
+  row_split_.assign(nthreads_ + 1, 0);
+  double total = 0;
+  for (size_t i = 0; i < n_; ++i) total += row_cost_[i];
   size_t row = 0;
   double acc = 0;
   for (int t = 1; t < nthreads_; ++t) {
@@ -1047,16 +1063,35 @@ void Engine::partition_slabs() {
   // holds partners below it (j < i); those must be in its own slab, so no boundary falls
   // between a large row and its lowest partner.  Each slab is otherwise as thin as that allows,
   // about one interaction range.
-  far_.resize(n_);
-  near_.resize(n_ + 1);
-  for (size_t i = 0; i < n_; ++i) far_[i] = near_[i] = static_cast<int32_t>(i);
-  near_[n_] = static_cast<int32_t>(n_);
-  for (size_t i = 0; i < n_; ++i)
+#pragma omp single
+  {
+    far_.resize(n_);
+    near_.resize(n_ + 1);
+    near_[n_] = static_cast<int32_t>(n_);
+  }
+#pragma omp for schedule(static)
+  for (size_t i = 0; i < n_; ++i) {
+    int32_t far = static_cast<int32_t>(i), near = far;
     for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
-      const size_t j = static_cast<size_t>(nl_.j(k));
-      far_[std::min(i, j)] = std::max(far_[std::min(i, j)], static_cast<int32_t>(std::max(i, j)));
-      if (j < i) near_[i] = std::min(near_[i], static_cast<int32_t>(j));
+      const int32_t j = nl_.j(k);
+      far = std::max(far, j);
+      near = std::min(near, j);
     }
+    far_[i] = far;
+    near_[i] = near;
+  }
+#pragma omp single
+  slabs_from_reach();
+}
+
+void Engine::slabs_from_reach() {
+  // The rows paired with a row below them (large particles' rows) raise that row's reach.
+  for (size_t i = 0; i < n_; ++i)
+    if (static_cast<size_t>(near_[i]) < i)
+      for (size_t k = nl_.begin(i); k < nl_.end(i); ++k) {
+        const size_t j = static_cast<size_t>(nl_.j(k));
+        if (j < i) far_[j] = std::max(far_[j], static_cast<int32_t>(i));
+      }
   // near_[s] becomes the lowest partner of any row >= s: a boundary at s is allowed iff >= s.
   for (size_t s = n_; s-- > 0;) near_[s] = std::min(near_[s], near_[s + 1]);
   const auto allowed = [&](size_t s) {
@@ -1186,7 +1221,9 @@ double wait_above(const std::atomic<int>& a, int t) {
 }
 }  // namespace
 
+static double dbg[2][4];
 void Engine::run_tiled(int64_t n) {
+  const double tall = omp_get_wtime();
   const bool two = nthreads_ == 2;
   tile_v2_ = tile_d2_ = -1;  // the state may have changed since the last tile (a resume, a test)
   int levels = 0;
@@ -1200,7 +1237,9 @@ void Engine::run_tiled(int64_t n) {
         levels = static_cast<int>(std::min<int64_t>(tile_steps_, left));
         rebuild_due_ = levels > 0 && (late_trip_ || tile_rebuild_due(levels));
       }
+      const double tr = omp_get_wtime();
       if (rebuild_due_) rebuild();
+      dbg[tid][3] += omp_get_wtime() - tr;
 #pragma omp single
       {
         iface_d_.store(0, std::memory_order_relaxed);
@@ -1212,7 +1251,10 @@ void Engine::run_tiled(int64_t n) {
       double waited = 0;
       if (tid == 0) waited = tile_up(levels); else waited = tile_down(levels);
       tkick_[static_cast<size_t>(tid)].busy = omp_get_wtime() - t0 - waited;
+      dbg[tid][0] += omp_get_wtime() - t0; dbg[tid][1] += waited;
+      const double tb = omp_get_wtime();
 #pragma omp barrier
+      dbg[tid][2] += omp_get_wtime() - tb;
 #pragma omp single
       {
         finish_tile(levels);
@@ -1220,6 +1262,9 @@ void Engine::run_tiled(int64_t n) {
       }
     }
   }
+  if (std::getenv("GS_STATS")) fprintf(stderr, "total %.3f split %zu/%zu rates %.3g %.3g | t0 work %.3f wait %.3f bar %.3f rebuild %.3f | t1 work %.3f wait %.3f bar %.3f rebuild %.3f\n",
+                       omp_get_wtime() - tall, tile_split_, slab_.size() - 1, split_rate_[0], split_rate_[1], dbg[0][0], dbg[0][1], dbg[0][2], dbg[0][3],
+                       dbg[1][0], dbg[1][1], dbg[1][2], dbg[1][3]);
 }
 
 Engine::LevelSums& Engine::slab_sums(size_t q, int t) {
@@ -1289,7 +1334,7 @@ double Engine::tile_up(int levels) {
   const bool shared = top < ns;
   const int64_t last = static_cast<int64_t>(top) + levels - 1;
   double waited = 0;
-  for (int64_t p = 0; p <= last; ++p)
+  for (int64_t p = 0; p <= last; ++p) {
     for (int t = 0; t < levels; ++t) {
       const int64_t q = p - t;
       if (q < 0) break;
@@ -1297,13 +1342,19 @@ double Engine::tile_up(int levels) {
       if (q < static_cast<int64_t>(top)) tile_drift(0, static_cast<size_t>(q), t);
       if (q >= 1) {
         const size_t s = static_cast<size_t>(q - 1);
-        const bool edge = shared && s + 1 == top;
-        if (edge) waited += wait_above(iface_d_, t);
-        tile_pairs(0, s, t);
-        if (edge) iface_p_.store(t + 1, std::memory_order_release);
+        if (!(shared && s + 1 == top)) tile_pairs(0, s, t);  // the edge slab's: done below, earlier
         tile_kick(0, s, t, t == levels - 1);
       }
     }
+    // The top slab's pairs of the next position's first step, at the end of this position (its
+    // slab drifted here): thread 1's kick of its bottom slab then need not wait for them.
+    const int64_t t = p + 1 - static_cast<int64_t>(top);
+    if (shared && t >= 0 && t < levels) {
+      waited += wait_above(iface_d_, static_cast<int>(t));
+      tile_pairs(0, top - 1, static_cast<int>(t));
+      iface_p_.store(static_cast<int>(t) + 1, std::memory_order_release);
+    }
+  }
   return waited;
 }
 

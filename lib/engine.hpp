@@ -107,6 +107,7 @@ class Engine {
   void finish_step();
   void accumulate_series();
   void partition_rows();
+  void split_rows();
   void pair_constants();
   void sync_pair_flags();
   void sort_spatially(std::vector<int32_t>& old_to_new);
@@ -179,6 +180,7 @@ class Engine {
   void slab_forces(bool record, double disp_dt);
   void step_slabs_recorded();
   void partition_slabs();
+  void slabs_from_reach();
   void choose_split();
   bool tile_rebuild_due(int levels);
   void run_tiled(int64_t n);
