@@ -50,8 +50,7 @@ void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std
   const size_t n = pos.size(), nt = parts_.size(), t = static_cast<size_t>(omp_get_thread_num());
   fill_rows(box, pos, radius, fixed, n * t / nt, n * (t + 1) / nt, parts_[t]);
 #pragma omp barrier
-#pragma omp single
-  join(pos);
+  join(pos, t);
 }
 
 void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
@@ -290,29 +289,40 @@ void NeighborList::fill_rows(const Box& box, const std::vector<Vec3>& pos, const
   part.count = count;
 }
 
-void NeighborList::join(const std::vector<Vec3>& pos) {
-  size_t total = 0;
-  for (const Part& q : parts_) total += q.count;
-  j_.resize(total);
-  image_.resize(total);
-  size_t base = 0;
-  for (const Part& q : parts_) {
-    std::copy(q.j.begin(), q.j.begin() + static_cast<long>(q.count), j_.begin() + static_cast<long>(base));
-    std::copy(q.image.begin(), q.image.begin() + static_cast<long>(q.count), image_.begin() + static_cast<long>(base));
-    for (size_t i = q.begin; i < q.end; ++i) offset_[i + 1] += base;
-    base += q.count;
+void NeighborList::join(const std::vector<Vec3>& pos, size_t t) {
+  // Every thread copies its own part into place (its rows were written by its core).
+#pragma omp single
+  {
+    size_t total = 0;
+    for (Part& q : parts_) {
+      q.base = total;
+      total += q.count;
+    }
+    j_.resize(total);
+    image_.resize(total);
+    history_.resize(total);
   }
-
+  const Part& q = parts_[t];
+  std::copy(q.j.begin(), q.j.begin() + static_cast<long>(q.count), j_.begin() + static_cast<long>(q.base));
+  std::copy(q.image.begin(), q.image.begin() + static_cast<long>(q.count), image_.begin() + static_cast<long>(q.base));
+  std::fill(history_.begin() + static_cast<long>(q.base), history_.begin() + static_cast<long>(q.base + q.count), Vec3{});
+  for (size_t i = q.begin; i < q.end; ++i) offset_[i + 1] += q.base;
+#pragma omp barrier
   // Carry the contact history over, pair by pair (a pair stored the other way round has the
-  // opposite spring: it is the displacement of the row particle relative to the other).
-  history_.assign(j_.size(), Vec3{});
-  for (const Carried& cp : carried_) {
+  // opposite spring: it is the displacement of the row particle relative to the other).  Each
+  // carried pair has its own slot, so the threads share them out.
+#pragma omp for schedule(static)
+  for (size_t c = 0; c < carried_.size(); ++c) {
+    const Carried& cp = carried_[c];
     bool swapped = false;
     const long slot = find(cp.i, cp.j, &swapped);
     if (slot >= 0) history_[static_cast<size_t>(slot)] = swapped ? -cp.h : cp.h;
   }
-  ref_pos_.assign(pos.begin(), pos.end());
-  ++builds_;
+#pragma omp single
+  {
+    ref_pos_.assign(pos.begin(), pos.end());
+    ++builds_;
+  }
 }
 
 bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const {

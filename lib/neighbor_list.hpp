@@ -94,7 +94,7 @@ class NeighborList {
   double r_small_ = 0;
   /// One thread's rows [begin, end) of a build: their pairs, before they are joined.
   struct Part {
-    size_t begin = 0, end = 0, count = 0;
+    size_t begin = 0, end = 0, count = 0, base = 0;
     std::vector<int32_t> j;
     std::vector<uint8_t> image;
   };
@@ -104,7 +104,7 @@ class NeighborList {
                const std::vector<int32_t>* old_to_new, int threads);
   void fill_rows(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
                  const std::vector<uint8_t>& fixed, size_t row_begin, size_t row_end, Part& part);
-  void join(const std::vector<Vec3>& pos);
+  void join(const std::vector<Vec3>& pos, size_t t);
 };
 
 }  // namespace gs
