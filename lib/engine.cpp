@@ -131,6 +131,8 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
     std::nth_element(r.begin(), r.begin() + static_cast<long>(n_ / 2), r.end());
     sort_cell_ = std::max(2 * r[n_ / 2], 1e-9);
   }
+  // Radii never change: the neighbour list's small/large split is found once.
+  p_.neighbor.small_radius = NeighborList::small_radius(radius_, p_.neighbor);
   mass_ = P.mass;
   species_ = P.species;
   fixed_ = P.fixed;

@@ -39,6 +39,22 @@ inline int image_code(int sx, int sy, int sz) { return (sx + 1) * 9 + (sy + 1) *
 
 }  // namespace
 
+double NeighborList::small_radius(const std::vector<double>& radius, const NeighborListParams& p) {
+  const size_t n = radius.size();
+  if (n == 0) return 0;
+  std::vector<double> r(radius.begin(), radius.end());
+  size_t q = static_cast<size_t>(std::ceil(p.small_quantile * static_cast<double>(n)));
+  q = std::min(std::max<size_t>(q, 1), n) - 1;
+  std::nth_element(r.begin(), r.begin() + static_cast<long>(q), r.end());
+  // Radii a little above the quantile are binned as small too (cells at most 25 % wider):
+  // in a polydisperse bulk they are many, and a large particle's row holds partners below it,
+  // which keeps the time tiles' slabs from being cut there (Engine::partition_slabs).
+  const double limit = p.small_margin * r[q];
+  double r_small = r[q];
+  for (double x : r) r_small = x <= limit ? std::max(r_small, x) : r_small;
+  return r_small;
+}
+
 void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
                          const std::vector<uint8_t>& fixed, const NeighborListParams& p,
                          const std::vector<int32_t>* old_to_new) {
@@ -76,20 +92,8 @@ void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const s
                                                 box.periodic[1] ? sy * box.length(1) : 0.0,
                                                 box.periodic[2] ? sz * box.length(2) : 0.0};
 
-  // Small/large split by radius quantile.
-  double r_small = 0;
-  if (n > 0) {
-    std::vector<double> r(radius.begin(), radius.end());
-    size_t q = static_cast<size_t>(std::ceil(p.small_quantile * static_cast<double>(n))) ;
-    q = std::min(std::max<size_t>(q, 1), n) - 1;
-    std::nth_element(r.begin(), r.begin() + static_cast<long>(q), r.end());
-    // Radii a little above the quantile are binned as small too (cells at most 25 % wider):
-    // in a polydisperse bulk they are many, and a large particle's row holds partners below it,
-    // which keeps the time tiles' slabs from being cut there (Engine::partition_slabs).
-    const double limit = p.small_margin * r[q];
-    r_small = r[q];
-    for (double x : r) r_small = x <= limit ? std::max(r_small, x) : r_small;
-  }
+  // Small/large split by radius quantile (given by the caller when its radii never change).
+  const double r_small = p.small_radius > 0 ? p.small_radius : small_radius(radius, p);
   large_.clear();
   double r_max = r_small;
   for (size_t i = 0; i < n; ++i)

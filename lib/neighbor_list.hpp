@@ -25,6 +25,9 @@ struct NeighborListParams {
   double skin = 0.1;
   double small_quantile = 0.95;  ///< radii up to this quantile (by count) are binned as "small"
   double small_margin = 1.25;    ///< ... and radii up to this factor above that quantile's radius
+  /// The largest "small" radius if known (> 0: the caller's radii never change), else computed
+  /// at each build from the two rules above (NeighborList::small_radius).
+  double small_radius = 0;
 };
 
 class NeighborList {
@@ -37,6 +40,9 @@ class NeighborList {
   void build(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
              const std::vector<uint8_t>& fixed, const NeighborListParams& p,
              const std::vector<int32_t>* old_to_new = nullptr);
+
+  /// The largest radius binned as "small" by the rules of `p` (a quantile and a margin).
+  static double small_radius(const std::vector<double>& radius, const NeighborListParams& p);
 
   /// True once some particle moved more than skin/2 since the last build.
   bool needs_rebuild(const std::vector<Vec3>& pos) const { return needs_rebuild(pos, 0, pos.size()); }
