@@ -678,6 +678,18 @@ void accumulate_block(const int32_t* __restrict kk, int nb, const double* __rest
 
 }  // namespace
 
+namespace {
+/// Adds the buffered forces and torques fb, tb of particles [b, e) to F, T and clears them.
+void drain(Vec3* F, Vec3* T, Vec3* fb, Vec3* tb, size_t b, size_t e) {
+  for (size_t j = b; j < e; ++j) {
+    F[j] += fb[j];
+    T[j] += tb[j];
+    fb[j] = Vec3{};
+    tb[j] = Vec3{};
+  }
+}
+}  // namespace
+
 void Engine::compute_forces(bool record, double disp_dt) {
 #pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
   force_pass(omp_get_thread_num(), record, disp_dt);
@@ -713,14 +725,7 @@ void Engine::force_pass(int tid, bool record, double disp_dt) {
       if (s == tid) continue;
       const size_t b = std::max(window_[static_cast<size_t>(s)].first, r0);
       const size_t e = std::min(window_[static_cast<size_t>(s)].second, r1);
-      Vec3* fs = tf_[static_cast<size_t>(s)].data();
-      Vec3* ts = tt_[static_cast<size_t>(s)].data();
-      for (size_t j = b; j < e; ++j) {
-        F[j] += fs[j];
-        T[j] += ts[j];
-        fs[j] = Vec3{};
-        ts[j] = Vec3{};
-      }
+      drain(F, T, tf_[static_cast<size_t>(s)].data(), tt_[static_cast<size_t>(s)].data(), b, e);
     }
   }
   body_forces(r0, r1);
@@ -1162,12 +1167,7 @@ void Engine::slab_forces(bool record, double disp_dt) {
     sums.elastic += part.elastic;
     sums.contacts += part.contacts;
   }
-  if (split_sums_)
-    for (size_t i = 0; i < n_; ++i) {
-      f_[i] += flow_[i];
-      t_[i] += tlow_[i];
-      flow_[i] = tlow_[i] = Vec3{};
-    }
+  if (split_sums_) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), 0, n_);
   body_forces(0, n_);
   dissipated_ += sums.loss;
   last_dissipation_power_ = sums.dissipation;
@@ -1300,18 +1300,7 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last) {
   // summed them: the same for any split.  One thread sums them in row order into one sum,
   // as the untiled loop does.
   const size_t b = slab_[q], e = slab_[q + 1];
-  if (split_sums_) {
-    Vec3* F = f_.data();
-    Vec3* T = t_.data();
-    Vec3* FL = flow_.data();
-    Vec3* TL = tlow_.data();
-    for (size_t j = b; j < e; ++j) {
-      F[j] += FL[j];
-      T[j] += TL[j];
-      FL[j] = Vec3{};
-      TL[j] = Vec3{};
-    }
-  }
+  if (split_sums_) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
   body_forces(b, e);
   slab_sums(q, t).final_work = final_kick(b, e);
   if (!last) return;
