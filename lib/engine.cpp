@@ -11,8 +11,6 @@
 #endif
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
 #include <atomic>
 #include <thread>
 #include <cmath>
@@ -164,6 +162,16 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   slab_cnt_.assign(tracked_.size(), 0.0);
 
   nthreads_ = p.threads;
+  if (nthreads_ > 1) {
+    // The row split and the two wavefronts need the whole team: refuse before any output.
+    int team = 0;
+#pragma omp parallel num_threads(nthreads_)
+    {
+#pragma omp single
+      team = omp_get_num_threads();
+    }
+    if (team != nthreads_) throw_short_team();
+  }
   if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
   tile_steps_ = p.tile_steps;
   if (!(p.thread1_speed >= 0)) throw UsageError("thread 1's speed must be >= 0");
@@ -691,8 +699,17 @@ void drain(Vec3* F, Vec3* T, Vec3* fb, Vec3* tb, size_t b, size_t e) {
 }  // namespace
 
 void Engine::compute_forces(bool record, double disp_dt) {
+  bool short_team = false;
 #pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
-  force_pass(omp_get_thread_num(), record, disp_dt);
+  {
+    if (omp_get_num_threads() != nthreads_) {
+#pragma omp single
+      short_team = true;
+    } else {
+      force_pass(omp_get_thread_num(), record, disp_dt);
+    }
+  }
+  if (short_team) throw_short_team();
   combine_forces(record);
 }
 
@@ -1024,11 +1041,17 @@ void Engine::run(int64_t n, bool record_last) {
   // rebuild) runs in one thread between them.
   const bool series = !tracked_.empty() && p_.sample_interval > 0;
   bool pending = false;  // a step whose serial part (finish_step) has not run yet
+  bool short_team = false;
 #pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
   {
+    // The rows are split for nthreads_ threads: a smaller team would skip some.
+    if (omp_get_num_threads() != nthreads_) {
+#pragma omp single
+      short_team = true;
+    }
     const int tid = omp_get_thread_num();
     ThreadKick& mine = tkick_[static_cast<size_t>(tid)];
-    for (int64_t s = 0; s < n; ++s) {
+    for (int64_t s = 0; s < n && !short_team; ++s) {
       const size_t r0 = row_split_[static_cast<size_t>(tid)], r1 = row_split_[static_cast<size_t>(tid) + 1];
       mine.drift_work = kick_drift(r0, r1);
       mine.moved = nl_.needs_rebuild(x_, r0, r1);
@@ -1060,6 +1083,7 @@ void Engine::run(int64_t n, bool record_last) {
       }
     }
   }
+  if (short_team) throw_short_team();
   if (!series) finish_step();
 }
 
@@ -1223,25 +1247,28 @@ double wait_above(const std::atomic<int>& a, int t) {
 }
 }  // namespace
 
-static double dbg[2][4];
 void Engine::run_tiled(int64_t n) {
-  const double tall = omp_get_wtime();
   const bool two = nthreads_ == 2;
   tile_v2_ = tile_d2_ = -1;  // the state may have changed since the last tile (a resume, a test)
   int levels = 0;
   int64_t left = n;
+  bool short_team = false;
 #pragma omp parallel num_threads(nthreads_) if (two)
   {
+    // Two wavefronts need two threads: a smaller team (OMP_THREAD_LIMIT, OMP_DYNAMIC, a call
+    // from inside a parallel region) would wait for a thread that is not there.
+    if (omp_get_num_threads() != nthreads_) {
+#pragma omp single
+      short_team = true;
+    }
     const int tid = omp_get_thread_num();
-    while (true) {
+    while (!short_team) {
 #pragma omp single
       {
         levels = static_cast<int>(std::min<int64_t>(tile_steps_, left));
         rebuild_due_ = levels > 0 && (late_trip_ || tile_rebuild_due(levels));
       }
-      const double tr = omp_get_wtime();
       if (rebuild_due_) rebuild();
-      dbg[tid][3] += omp_get_wtime() - tr;
 #pragma omp single
       {
         iface_d_.store(0, std::memory_order_relaxed);
@@ -1250,13 +1277,9 @@ void Engine::run_tiled(int64_t n) {
       }
       if (levels == 0) break;
       const double t0 = omp_get_wtime();
-      double waited = 0;
-      if (tid == 0) waited = tile_up(levels); else waited = tile_down(levels);
+      const double waited = tid == 0 ? tile_up(levels) : tile_down(levels);
       tkick_[static_cast<size_t>(tid)].busy = omp_get_wtime() - t0 - waited;
-      dbg[tid][0] += omp_get_wtime() - t0; dbg[tid][1] += waited;
-      const double tb = omp_get_wtime();
 #pragma omp barrier
-      dbg[tid][2] += omp_get_wtime() - tb;
 #pragma omp single
       {
         finish_tile(levels);
@@ -1264,9 +1287,12 @@ void Engine::run_tiled(int64_t n) {
       }
     }
   }
-  if (std::getenv("GS_STATS")) fprintf(stderr, "total %.3f split %zu/%zu rates %.3g %.3g | t0 work %.3f wait %.3f bar %.3f rebuild %.3f | t1 work %.3f wait %.3f bar %.3f rebuild %.3f\n",
-                       omp_get_wtime() - tall, tile_split_, slab_.size() - 1, split_rate_[0], split_rate_[1], dbg[0][0], dbg[0][1], dbg[0][2], dbg[0][3],
-                       dbg[1][0], dbg[1][1], dbg[1][2], dbg[1][3]);
+  if (short_team) throw_short_team();
+}
+
+void Engine::throw_short_team() const {
+  throw UsageError("OpenMP gave fewer threads than the " + std::to_string(nthreads_) +
+                   " asked for (OMP_THREAD_LIMIT or OMP_DYNAMIC set?)");
 }
 
 Engine::LevelSums& Engine::slab_sums(size_t q, int t) {
@@ -1378,6 +1404,7 @@ double Engine::tile_down(int levels) {
 }
 
 void Engine::finish_tile(int levels) {
+  ++tiles_run_;
   // The serial bookkeeping of each step, in step order (the same sequence as finish_step);
   // the slabs' sums added in slab order, so they do not depend on the threads either.
   const size_t ns = slab_.size() - 1;

@@ -69,6 +69,8 @@ class Engine {
   /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
+  /// Time tiles run so far (0 if every step went through the untiled loop).
+  size_t tiles_run() const { return tiles_run_; }
 
   /// Spring-series samples completed since the last take_series(); their tracked rows.
   SpringSeries take_series();
@@ -203,6 +205,8 @@ class Engine {
   std::atomic<int> iface_p_{0};         ///< steps for which thread 0 summed its pairs onto that slab
   bool late_trip_ = false;              ///< a particle left the skin inside a tile: rebuild before the next
   size_t late_trips_ = 0;
+  size_t tiles_run_ = 0;
+  [[noreturn]] void throw_short_team() const;
   int tile_steps_ = 1;
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to

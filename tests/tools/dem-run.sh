@@ -64,23 +64,26 @@ for th in 1 2; do
   t0=$(date +%s%N)
   $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tfull$th.h5" -q --timing 2> "$TMP/tfull$th.log" || not_ok "tiled run, $th threads"
   tms=$(( ($(date +%s%N) - t0) / 1000000 ))
-  check "the run without a series used tiles of 8 steps ($th threads)" grep -q "tile_steps=8 .*late_rebuilds=0" "$TMP/tfull$th.log"
+  check "the run without a series ran in tiles of 8 steps ($th threads)" grep -Eq "tile_steps=8 tiles=[1-9][0-9]* .*late_rebuilds=0" "$TMP/tfull$th.log"
   rm -f "$TMP/tcut$th.h5"*
   $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tcut$th.h5" -q &
   pid=$!
   sleep "$(awk -v ms=$tms -v r=$RANDOM 'BEGIN { printf "%.3f", ms * (0.3 + 0.5 * r / 32768) / 1000 }')"
   kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
-  if [ -f "$TMP/tcut$th.h5.partial" ]; then
+  if [ -f "$TMP/tcut$th.h5" ]; then
+    ok "kill of the tiled run came after its end ($th threads)"
+  elif [ -f "$TMP/tcut$th.h5.partial" ]; then
     $DR --resume "$TMP/tcut$th.h5" -q || not_ok "resume of the tiled run ($th threads)"
     check "tiled run killed and resumed is bitwise identical ($th threads)" h5diff -q "$TMP/tfull$th.h5" "$TMP/tcut$th.h5" /frames /frames
   else
-    ok "kill of the tiled run came after its end ($th threads)"
+    not_ok "killed tiled run left no partial file ($th threads)"
   fi
   $DR "${tiled[@]}" --t-end 1.5 --threads $th -o "$TMP/tshort$th.h5" -q
   $DR --resume "$TMP/tshort$th.h5" --t-end 3 -q
   check "tiled run extended is bitwise identical ($th threads)" h5diff -q "$TMP/tfull$th.h5" "$TMP/tshort$th.h5" /frames /frames
 done
-$DR "${tiled[@]}" --t-end 3 --tile-steps 1 -o "$TMP/tuntiled.h5" -q
+$DR "${tiled[@]}" --t-end 3 --tile-steps 1 -o "$TMP/tuntiled.h5" -q --timing 2> "$TMP/tuntiled.log"
+check "--tile-steps 1 runs no tiles" grep -q "tile_steps=1 tiles=0 " "$TMP/tuntiled.log"
 # Tiles rebuild the list up to a tile earlier, which changes the order of some sums: the
 # two flows part by rounding that chaos amplifies (kinetic energies 1e-9..1e-8 apart at t = 3..4).
 check "tiles and single steps give the same flow (kinetic energy within 1e-6 at t = 3)" \
@@ -116,6 +119,8 @@ refuses "unknown option" 2 $DR --scenario chute --bogus 1 -o "$TMP/x.h5" --t-end
 refuses "t_c <= 0" 2 $DR "${small[@]}" --tc 0 --t-end 1 -o "$TMP/x.h5"
 refuses "r_c outside (0,1]" 2 $DR "${small[@]}" --rc 1.5 --t-end 1 -o "$TMP/x.h5"
 refuses "missing input" 3 $DR --input "$TMP/none.h5" --t-end 1 -o "$TMP/x.h5"
+refuses "fewer OpenMP threads than --threads (tiles)" 2 env OMP_THREAD_LIMIT=1 $DR "${tiled[@]}" --threads 2 --t-end 0.2 -o "$TMP/x.h5" -q
+refuses "fewer OpenMP threads than --threads (no tiles)" 2 env OMP_THREAD_LIMIT=1 $DR "${tiled[@]}" --threads 2 --tile-steps 1 --t-end 0.2 -o "$TMP/x.h5" -q
 refuses "no source" 2 $DR --t-end 1 -o "$TMP/x.h5"
 edit() {  # edit(src, dst, python statement on frame arrays p, v) - a hand-made bad snapshot
   cp "$1" "$2"; $PY -c "

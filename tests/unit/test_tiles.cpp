@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
 
 using namespace gs;
@@ -132,6 +133,8 @@ TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) {
   ASSERT_EQ(steps.neighbors().builds(), b0) << "premise: no rebuild in the window";
   ASSERT_EQ(tiles.neighbors().builds(), b1) << "premise: no rebuild in the window";
   EXPECT_GT(tiles.contacts_per_particle(), 1.0);
+  EXPECT_EQ(steps.tiles_run(), 0u);
+  EXPECT_GT(tiles.tiles_run(), 10u) << "the tiled engine should have run in tiles";
   expect_same_state(steps, tiles);
   const ContactList a = steps.frame().contacts, b = tiles.frame().contacts;
   EXPECT_EQ(a.i, b.i);
@@ -151,22 +154,33 @@ TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) {
 TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) {
   const Frame start = settled();
   Scene s = column(3);
-  EngineParams slow = params(2, 8, 0.1), fast = params(2, 8, 0.1);
-  slow.thread1_speed = 0.4;
-  fast.thread1_speed = 2.5;
-  Engine a(s.st, start, slow);
-  Engine b(s.st, start, fast);
-  std::printf("slabs %zu, split %zu (thread 1 slow) and %zu (fast)\n", a.slabs().size() - 1, a.tile_split(), b.tile_split());
-  EXPECT_GT(a.tile_split(), b.tile_split()) << "the speeds should move the split";
+  // Thread 1 fixed at a fifth, at 2.5 times and at 1000 times thread 0's speed (the last puts
+  // the boundary at the first slab), and the split that follows the measured speeds.
+  const double speeds[] = {0.2, 2.5, 1000, 0};
+  std::vector<std::unique_ptr<Engine>> runs;
+  for (double v : speeds) {
+    EngineParams p = params(2, 8, 0.1);
+    p.thread1_speed = v;
+    runs.push_back(std::make_unique<Engine>(s.st, start, p));
+  }
+  const Engine& a = *runs[0];
+  std::printf("slabs %zu, splits %zu, %zu, %zu\n", a.slabs().size() - 1, a.tile_split(), runs[1]->tile_split(),
+              runs[2]->tile_split());
+  EXPECT_GT(a.tile_split(), runs[1]->tile_split()) << "the speeds should move the split";
+  EXPECT_EQ(runs[2]->tile_split(), 1u) << "a very fast thread 1 should take all but the first slab";
   const size_t b0 = a.neighbors().builds();
-  a.run(1000, true);
-  b.run(1000, true);
+  for (auto& e : runs) e->run(1000, true);
   EXPECT_GT(a.neighbors().builds(), b0 + 2) << "the window should include rebuilds";
   EXPECT_GT(a.contacts_per_particle(), 1.0);
-  expect_same_state(a, b);
-  EXPECT_EQ(a.diagnostics().dissipated, b.diagnostics().dissipated);
-  EXPECT_EQ(a.frame().contacts.i, b.frame().contacts.i);
-  EXPECT_EQ(a.late_rebuilds(), 0u);
+  for (size_t k = 1; k < runs.size(); ++k) {
+    SCOPED_TRACE("thread 1 speed " + std::to_string(speeds[k]));
+    const Engine& b = *runs[k];
+    EXPECT_GT(b.tiles_run(), 100u);
+    expect_same_state(a, b);
+    EXPECT_EQ(a.diagnostics().dissipated, b.diagnostics().dissipated);
+    EXPECT_EQ(a.frame().contacts.i, b.frame().contacts.i);
+    EXPECT_EQ(b.late_rebuilds(), 0u);
+  }
 }
 
 // Two threads against one: the same physics, summed in another order.  The states start
@@ -180,6 +194,8 @@ TEST(Tiles, TwoThreadsAgreeWithOneToRounding) {
   Engine two(s.st, start, params(2, 8, 0.1));
   one.run(1000);
   two.run(1000);
+  EXPECT_GT(one.tiles_run(), 100u);
+  EXPECT_GT(two.tiles_run(), 100u);
   const std::vector<Vec3> x1 = one.position(), x2 = two.position();
   double worst = 0;
   for (size_t i = 0; i < x1.size(); ++i) worst = std::max(worst, norm(s.st.setup.box.minimum_image(x1[i] - x2[i])));
@@ -203,6 +219,7 @@ TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
     e.run(1, true);
     const double b0 = budget(e);
     e.run(4000, true);
+    EXPECT_EQ(e.tiles_run() > 0, k == 1);
     residual[k] = std::fabs(budget(e) - b0) / e.diagnostics().dissipated;
     EXPECT_EQ(e.late_rebuilds(), 0u);
   }

@@ -240,10 +240,16 @@ int main(int argc, char** argv) {
       getrusage(RUSAGE_SELF, &ru);
       const double steps = static_cast<double>(engine.step() - first);
       std::fprintf(stderr, "dem-run: timing threads=%d steps=%.0f moving=%zu loop_s=%.4f particle_steps_per_s=%.6g contacts_per_particle=%.4f peak_rss_mb=%.1f "
-                   "tile_steps=%d list_builds=%zu late_rebuilds=%zu\n",
+                   "tile_steps=%d tiles=%zu list_builds=%zu late_rebuilds=%zu\n",
                    ep.threads, steps, moving, loop_s, steps * static_cast<double>(moving) / loop_s, engine.contacts_per_particle(),
-                   static_cast<double>(ru.ru_maxrss) / 1024.0, ep.tile_steps, engine.neighbors().builds(), engine.late_rebuilds());
+                   static_cast<double>(ru.ru_maxrss) / 1024.0, ep.tile_steps, engine.tiles_run(), engine.neighbors().builds(),
+                   engine.late_rebuilds());
     }
+    if (engine.late_rebuilds() > 0)
+      std::fprintf(stderr,
+                   "dem-run: warning: %zu time tiles found a particle beyond half the skin (their look-ahead fell short; "
+                   "the list was rebuilt after each); --tile-steps 1 or a larger --skin rules out missed contacts\n",
+                   engine.late_rebuilds());
     // The steady-state marker: see steady_time() (scenario.hpp) for the rule.
     const double t_steady = book.steady();
     if (sink) {
