@@ -273,15 +273,31 @@ void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
   const int64_t nx = std::max<int64_t>(1, static_cast<int64_t>(box_.length(0) / cell));
   const int64_t ny = std::max<int64_t>(1, static_cast<int64_t>(box_.length(1) / cell));
   sort_key_.resize(n_);
+  int64_t cells = 1;
   for (size_t i = 0; i < n_; ++i) {
     const int64_t cx = std::min(nx - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].x - box_.lo.x) / cell)));
     const int64_t cy = std::min(ny - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].y - box_.lo.y) / cell)));
     const int64_t cz = std::max<int64_t>(0, static_cast<int64_t>((x_[i].z - zlo) / cell));
-    sort_key_[i] = ((cz * ny + cy) * nx + cx) * static_cast<int64_t>(n_) + perm_[i];
+    sort_key_[i] = (cz * ny + cy) * nx + cx;
+    cells = std::max(cells, sort_key_[i] + 1);
   }
   order_.resize(n_);
-  for (size_t i = 0; i < n_; ++i) order_[i] = static_cast<int32_t>(i);
-  std::sort(order_.begin(), order_.end(), [&](int32_t a, int32_t b) { return sort_key_[a] < sort_key_[b]; });
+  if (cells <= 8 * static_cast<int64_t>(n_) + 64) {
+    // A counting sort by cell, filled in particle-table order: the order by (cell, table
+    // row), which a comparison sort of the same keys gives, in linear time.
+    cell_fill_.assign(static_cast<size_t>(cells) + 1, 0);
+    for (size_t i = 0; i < n_; ++i) ++cell_fill_[static_cast<size_t>(sort_key_[i]) + 1];
+    for (size_t c = 0; c < static_cast<size_t>(cells); ++c) cell_fill_[c + 1] += cell_fill_[c];
+    for (size_t r = 0; r < n_; ++r) {
+      const int32_t i = inv_perm_[r];
+      order_[static_cast<size_t>(cell_fill_[static_cast<size_t>(sort_key_[static_cast<size_t>(i)])]++)] = i;
+    }
+  } else {
+    // A particle far above the rest (cells beyond 8 per particle): sort the keys instead.
+    for (size_t i = 0; i < n_; ++i) sort_key_[i] = sort_key_[i] * static_cast<int64_t>(n_) + perm_[i];
+    for (size_t i = 0; i < n_; ++i) order_[i] = static_cast<int32_t>(i);
+    std::sort(order_.begin(), order_.end(), [&](int32_t a, int32_t b) { return sort_key_[a] < sort_key_[b]; });
+  }
   old_to_new.resize(n_);
   for (size_t k = 0; k < n_; ++k) old_to_new[static_cast<size_t>(order_[k])] = static_cast<int32_t>(k);
   apply_order(x_, order_, vscratch_); apply_order(v_, order_, vscratch_); apply_order(w_, order_, vscratch_);

@@ -142,6 +142,7 @@ class Engine {
   // every neighbour-list build; perm_[internal] is the particle-table row.
   std::vector<int32_t> perm_, inv_perm_, tracked_int_;
   std::vector<int64_t> sort_key_;
+  std::vector<int64_t> cell_fill_;    ///< counting sort of sort_spatially
   double sort_cell_ = 1;              ///< cell of the spatial sort: twice the median radius
   std::vector<int32_t> order_, order_scratch_;
   std::vector<Vec3> vscratch_;
