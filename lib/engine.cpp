@@ -173,7 +173,6 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
     if (team != nthreads_) throw_short_team();
   }
   if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
-  tile_steps_ = p.tile_steps;
   if (!(p.thread1_speed >= 0)) throw UsageError("thread 1's speed must be >= 0");
   if (p.thread1_speed > 0) split_rate_[1] = p.thread1_speed;
   tf_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
@@ -1043,7 +1042,7 @@ void Engine::accumulate_series() {
 void Engine::run(int64_t n, bool record_last) {
   if (n <= 0) return;
   if (tiled()) {
-    // Tiles of up to tile_steps_ steps; a recorded last step is one serial step, so that the
+    // Tiles of up to p_.tile_steps steps; a recorded last step is one serial step, so that the
     // contacts are recorded in row order and the results stay those of any thread count.
     run_tiled(n - (record_last ? 1 : 0));
     if (record_last) step_slabs_recorded();
@@ -1162,7 +1161,7 @@ void Engine::slabs_from_reach() {
   size_t most = 0;
   for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
   for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
-  slab_sums_.resize(ns * static_cast<size_t>(tile_steps_));
+  slab_sums_.resize(ns * static_cast<size_t>(p_.tile_steps));
   split_sums_ = nthreads_ == 2;
   flow_.resize(split_sums_ ? n_ : 0);
   tlow_.resize(split_sums_ ? n_ : 0);
@@ -1187,7 +1186,7 @@ void Engine::choose_split() {
 }
 
 bool Engine::tiled() const {
-  return tile_steps_ > 1 && nthreads_ <= 2 && slab_.size() > 4 && (tracked_.empty() || p_.sample_interval <= 0);
+  return p_.tile_steps > 1 && nthreads_ <= 2 && slab_.size() > 4 && (tracked_.empty() || p_.sample_interval <= 0);
 }
 
 void Engine::slab_forces(bool record, double disp_dt) {
@@ -1281,7 +1280,7 @@ void Engine::run_tiled(int64_t n) {
     while (!short_team) {
 #pragma omp single
       {
-        levels = static_cast<int>(std::min<int64_t>(tile_steps_, left));
+        levels = static_cast<int>(std::min<int64_t>(p_.tile_steps, left));
         rebuild_due_ = levels > 0 && (late_trip_ || tile_rebuild_due(levels));
       }
       if (rebuild_due_) rebuild();
@@ -1312,7 +1311,7 @@ void Engine::throw_short_team() const {
 }
 
 Engine::LevelSums& Engine::slab_sums(size_t q, int t) {
-  return slab_sums_[q * static_cast<size_t>(tile_steps_) + static_cast<size_t>(t)];
+  return slab_sums_[q * static_cast<size_t>(p_.tile_steps) + static_cast<size_t>(t)];
 }
 
 void Engine::tile_drift(int tid, size_t q, int t) {

@@ -194,6 +194,7 @@ class Engine {
   void tile_kick(int tid, size_t q, int t, bool last);
   void finish_tile(int levels);
   LevelSums& slab_sums(size_t q, int t);
+  [[noreturn]] void throw_short_team() const;
   std::vector<size_t> slab_;            ///< slab s holds rows [slab_[s], slab_[s+1])
   std::vector<double> slab_cost_;       ///< estimated cost of each slab (partition_rows' weights)
   size_t tile_split_ = 0;               ///< two threads: thread 1 takes slabs [tile_split_, end)
@@ -207,8 +208,6 @@ class Engine {
   bool late_trip_ = false;              ///< a particle left the skin inside a tile: rebuild before the next
   size_t late_trips_ = 0;
   size_t tiles_run_ = 0;
-  [[noreturn]] void throw_short_team() const;
-  int tile_steps_ = 1;
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to
   std::vector<std::vector<Vec3>> ttrack_fn_, ttrack_ft_;
