@@ -4,6 +4,8 @@
 #include "h5.hpp"
 #include "provenance.hpp"
 
+#include "scratch.hpp"
+
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -17,21 +19,8 @@
 using namespace gs;
 
 namespace {
-std::string tmp(const std::string& name) {
-  static std::string d = [] {
-    char tmpl[] = "/tmp/gsaff-h5.XXXXXX";
-    const char* p = mkdtemp(tmpl);
-    return std::string(p ? p : "/tmp");
-  }();
-  // Removes the scratch folder when the test binary exits.
-  static struct Cleanup {
-    ~Cleanup() {
-      if (d != "/tmp") std::filesystem::remove_all(d);
-    }
-  } cleanup;
-  return d + "/" + name;
-}
-bool exists(const std::string& p) { return std::ifstream(p).good(); }
+std::string tmp(const std::string& name) { return testdata::scratch(name); }
+using testdata::exists;
 }  // namespace
 
 // FIPS 180-4 / NIST example vectors.

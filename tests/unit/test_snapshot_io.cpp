@@ -3,6 +3,7 @@
 #include "errors.hpp"
 #include "h5.hpp"
 #include "snapshot_io.hpp"
+#include "scratch.hpp"
 #include "stream_testdata.hpp"
 
 #include <gtest/gtest.h>
@@ -23,21 +24,8 @@ using testdata::make_static;
 
 namespace {
 
-std::string tmpdir() {
-  static std::string d = [] {
-    char tmpl[] = "/tmp/gsaff-snapio.XXXXXX";
-    const char* p = mkdtemp(tmpl);
-    return std::string(p ? p : "/tmp");
-  }();
-  // Removes the scratch folder when the test binary exits.
-  static struct Cleanup {
-    ~Cleanup() {
-      if (d != "/tmp") std::filesystem::remove_all(d);
-    }
-  } cleanup;
-  return d;
-}
-std::string tmp(const std::string& name) { return tmpdir() + "/" + name; }
+std::string tmpdir() { return testdata::scratch_dir(); }
+std::string tmp(const std::string& name) { return testdata::scratch(name); }
 
 // Bitwise equality, so that NaN == NaN and -0 != +0 as the file must preserve them.
 template <class T> bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
