@@ -1162,9 +1162,8 @@ void Engine::slabs_from_reach() {
   for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
   for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
   slab_sums_.resize(ns * static_cast<size_t>(p_.tile_steps));
-  split_sums_ = nthreads_ == 2;
-  flow_.resize(split_sums_ ? n_ : 0);
-  tlow_.resize(split_sums_ ? n_ : 0);
+  flow_.resize(split_sums() ? n_ : 0);
+  tlow_.resize(split_sums() ? n_ : 0);
   choose_split();
 }
 
@@ -1199,14 +1198,14 @@ void Engine::slab_forces(bool record, double disp_dt) {
   tcontacts_[0].clear();
   for (size_t q = 0; q < ns; ++q) {
     ThreadSums part;
-    const size_t own0 = split_sums_ ? slab_[q] : 0, own1 = split_sums_ ? slab_[q + 1] : n_;
+    const size_t own0 = split_sums() ? slab_[q] : 0, own1 = split_sums() ? slab_[q + 1] : n_;
     pair_rows(0, slab_[q], slab_[q + 1], own0, own1, record, false, disp_dt, part, lo, hi, flow_.data(), tlow_.data());
     sums.dissipation += part.dissipation;
     sums.loss += part.loss;
     sums.elastic += part.elastic;
     sums.contacts += part.contacts;
   }
-  if (split_sums_) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), 0, n_);
+  if (split_sums()) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), 0, n_);
   body_forces(0, n_);
   dissipated_ += sums.loss;
   last_dissipation_power_ = sums.dissipation;
@@ -1327,7 +1326,7 @@ void Engine::tile_pairs(int tid, size_t q, int t) {
   // tlow_.  One thread: all to f_, t_.
   ThreadSums sums;
   size_t lo = n_, hi = 0;
-  const size_t own0 = split_sums_ ? slab_[q] : 0, own1 = split_sums_ ? slab_[q + 1] : n_;
+  const size_t own0 = split_sums() ? slab_[q] : 0, own1 = split_sums() ? slab_[q + 1] : n_;
   pair_rows(tid, slab_[q], slab_[q + 1], own0, own1, false, false, dt_, sums, lo, hi, flow_.data(), tlow_.data());
   LevelSums& L = slab_sums(q, t);
   L.dissipation = sums.dissipation;
@@ -1341,7 +1340,7 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last) {
   // summed them: the same for any split.  One thread sums them in row order into one sum,
   // as the untiled loop does.
   const size_t b = slab_[q], e = slab_[q + 1];
-  if (split_sums_) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
+  if (split_sums()) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
   body_forces(b, e);
   slab_sums(q, t).final_work = final_kick(b, e);
   if (!last) return;

@@ -201,7 +201,8 @@ class Engine {
   double split_rate_[2] = {1, 1};       ///< measured cost per busy second of each thread
   std::vector<int32_t> far_, near_;     ///< scratch of partition_slabs
   std::vector<LevelSums> slab_sums_;    ///< per slab and step of a tile: its sums
-  bool split_sums_ = false;             ///< two threads: pairs of the slab below summed apart (flow_, tlow_)
+  /// Two threads: the pairs of the slab below summed apart (flow_, tlow_).
+  bool split_sums() const { return nthreads_ == 2; }
   std::vector<Vec3> flow_, tlow_;       ///< force and torque on each particle from the pairs of the slab below
   std::atomic<int> iface_d_{0};         ///< steps of the tile for which thread 1 drifted its bottom slab
   std::atomic<int> iface_p_{0};         ///< steps for which thread 0 summed its pairs onto that slab
