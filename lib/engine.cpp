@@ -263,21 +263,43 @@ void apply_order(std::vector<T>& a, const std::vector<int32_t>& order, std::vect
 }  // namespace
 
 void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
-  // Key: the particle's cell on a grid of about one bulk diameter, z slowest; ties broken by
-  // particle-table row, so the order depends on the positions only (and a resumed run, which
-  // starts from table order, reaches exactly the same order at its first build).
+  // Key: the particle's cell on a grid of about one bulk diameter, the sweep coordinate
+  // slowest; ties broken by particle-table row, so the order depends on the positions only
+  // (and a resumed run, which starts from table order, reaches exactly the same order at its
+  // first build).  The time tiles' slabs are layers of consecutive rows, so the sweep
+  // coordinate decides their size.  It is z (horizontal layers), unless x is periodic and more
+  // than twice the bed's height: then it is x folded at the periodic seam, |x - x_seam|, so
+  // that each layer is the pair of vertical sheets at the same distance either side of the
+  // seam, and a pair joins layers no further apart than its particles' x cells are.  A long
+  // chute's layers then hold as many particles as a short one's (2 Ly H against Lx Ly).
   const double cell = sort_cell_;
-  double zlo = box_.lo.z;
-  for (size_t i = 0; i < n_; ++i) zlo = std::min(zlo, x_[i].z);
+  double zlo = box_.lo.z, zhi = box_.lo.z;
+  for (size_t i = 0; i < n_; ++i) {
+    zlo = std::min(zlo, x_[i].z);
+    zhi = std::max(zhi, x_[i].z);
+  }
   const int64_t nx = std::max<int64_t>(1, static_cast<int64_t>(box_.length(0) / cell));
   const int64_t ny = std::max<int64_t>(1, static_cast<int64_t>(box_.length(1) / cell));
+  const int64_t nz = static_cast<int64_t>((zhi - zlo) / cell) + 1;
+  fold_x_ = box_.periodic[0] && nx >= 8 && 2 * (zhi - zlo) < box_.length(0);
+  // Folded layers half a cell thick: the greedy slab cut then finds slabs about one
+  // interaction range thick (55 slabs on the 4x chute against 43 with whole cells).
+  const double fcell = 0.5 * cell;
+  const int64_t nf = std::max<int64_t>(1, static_cast<int64_t>(box_.length(0) / fcell));
   sort_key_.resize(n_);
   int64_t cells = 1;
   for (size_t i = 0; i < n_; ++i) {
     const int64_t cx = std::min(nx - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].x - box_.lo.x) / cell)));
     const int64_t cy = std::min(ny - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].y - box_.lo.y) / cell)));
-    const int64_t cz = std::max<int64_t>(0, static_cast<int64_t>((x_[i].z - zlo) / cell));
-    sort_key_[i] = (cz * ny + cy) * nx + cx;
+    const int64_t cz = std::min(nz - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].z - zlo) / cell)));
+    if (fold_x_) {
+      const int64_t cf = std::min(nf - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].x - box_.lo.x) / fcell)));
+      const int64_t mirror = nf - 1 - cf;
+      const int64_t layer = std::min(cf, mirror), side = cf > mirror ? 1 : 0;
+      sort_key_[i] = ((layer * nz + cz) * ny + cy) * 2 + side;
+    } else {
+      sort_key_[i] = (cz * ny + cy) * nx + cx;
+    }
     cells = std::max(cells, sort_key_[i] + 1);
   }
   order_.resize(n_);

@@ -71,6 +71,8 @@ class Engine {
   size_t late_rebuilds() const { return late_trips_; }
   /// Time tiles run so far (0 if every step went through the untiled loop).
   size_t tiles_run() const { return tiles_run_; }
+  /// Whether the last spatial sort swept x folded at the periodic seam (else z): see sort_spatially().
+  bool sweeps_folded_x() const { return fold_x_; }
 
   /// Spring-series samples completed since the last take_series(); their tracked rows.
   SpringSeries take_series();
@@ -144,6 +146,7 @@ class Engine {
   std::vector<int64_t> sort_key_;
   std::vector<int64_t> cell_fill_;    ///< counting sort of sort_spatially
   double sort_cell_ = 1;              ///< cell of the spatial sort: twice the median radius
+  bool fold_x_ = false;               ///< the last sort swept x folded at the seam (else z)
   std::vector<int32_t> order_, order_scratch_;
   std::vector<Vec3> vscratch_;
   std::vector<double> dscratch_;

@@ -25,39 +25,43 @@ struct Scene {
   }
 };
 
-/// A column periodic in x and y on a fixed base: a jittered lattice of bulk spheres (d = 0.9
-/// to 1.1) falling under gravity, with one sphere of d = 3 among them (its row holds partners
-/// below it).  Deep enough for ~15 slabs.
-Scene column(unsigned seed) {
+/// A bed periodic in x and y on a fixed base: a jittered lattice of bulk spheres (d = 0.9 to
+/// 1.1), nx x ny x nz sites, falling under gravity, with one sphere of d = 3 among them (its
+/// row holds partners below it).  The default is a column deep enough for ~15 slabs.
+Scene column(unsigned seed, int nx = 6, int ny = 6, int nz = 20) {
   Scene s;
   PairParams p;
   p.tc = 0.005;
   p.rc = 0.5;
   p.mu = 0.5;
   s.st.materials.add("bulk", kPaperDensity, p);
-  const double a = 1.12, L = 6 * a;
+  const double a = 1.12;
   Box& b = s.st.setup.box;
   b.lo = {0, 0, 0};
-  b.hi = {L, L, 40};
+  b.hi = {nx * a, ny * a, 2 * nz * a};
   b.periodic[0] = b.periodic[1] = true;
   b.periodic[2] = false;
   s.st.setup.gravity = {2, 0, -9.81};
   s.st.setup.dt = 1e-4;
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1, 1);
-  for (int ix = 0; ix < 6; ++ix)
-    for (int iy = 0; iy < 6; ++iy) s.add(0.45, {(ix + 0.5) * a, (iy + 0.5) * a, 0.45}, {}, true);
-  const Vec3 big{3 * a, 3 * a, 9.5 * a};
+  for (int ix = 0; ix < nx; ++ix)
+    for (int iy = 0; iy < ny; ++iy) s.add(0.45, {(ix + 0.5) * a, (iy + 0.5) * a, 0.45}, {}, true);
+  const Vec3 big{(nx / 2) * a, (ny / 2) * a, std::min(9.5, nz / 2.0) * a};
   s.add(1.5, big, {}, false);
-  for (int iz = 1; iz < 20; ++iz)
-    for (int ix = 0; ix < 6; ++ix)
-      for (int iy = 0; iy < 6; ++iy) {
+  for (int iz = 1; iz < nz; ++iz)
+    for (int ix = 0; ix < nx; ++ix)
+      for (int iy = 0; iy < ny; ++iy) {
         const Vec3 x{(ix + 0.5) * a + 0.03 * u(rng), (iy + 0.5) * a + 0.03 * u(rng), 0.45 + iz * a + 0.03 * u(rng)};
         if (norm(x - big) < 1.5 + 0.55 + 0.05) continue;
         s.add(0.5 + 0.05 * u(rng), x, {0.5 * u(rng), 0.5 * u(rng), 0.5 * u(rng)}, false);
       }
   return s;
 }
+
+/// A long shallow bed: x more than twice the bed's height, so the slabs are x folded at the
+/// periodic seam (Engine::sweeps_folded_x).
+Scene long_bed(unsigned seed) { return column(seed, 30, 6, 7); }
 
 EngineParams params(int threads, int tiles, double skin) {
   EngineParams p;
@@ -67,13 +71,14 @@ EngineParams params(int threads, int tiles, double skin) {
   return p;
 }
 
-/// The column after 10 000 steps (1 time unit): fallen into contact, still moving.
-Frame settled() {
-  Scene s = column(3);
-  Engine e(s.st, s.f, params(1, 1, 0.1));
+/// The scene after 10 000 steps (1 time unit): fallen into contact, still moving.
+Frame settled(const Scene& scene) {
+  Engine e(scene.st, scene.f, params(1, 1, 0.1));
   e.run(10000, true);
+  e.rebuild();  // wraps the positions into the periodic box, as dem-run does before a frame
   return e.frame();
 }
+Frame settled() { return settled(column(3)); }
 
 void expect_same_state(const Engine& a, const Engine& b) {
   EXPECT_EQ(a.position(), b.position());
@@ -85,16 +90,15 @@ void expect_same_state(const Engine& a, const Engine& b) {
 
 }  // namespace
 
+namespace {
+
 // Every pair of the list joins a slab to itself or to the next one up, and a pair stored
 // with its partner below (the large sphere's row) stays inside one slab: what lets a tile
 // advance slab q to step t + 1 as soon as slabs q - 1, q and q + 1 reached step t.
-TEST(Tiles, PairsJoinOnlyASlabAndTheNextAndBackPairsStayInTheirSlab) {
-  const Frame start = settled();
-  Scene s = column(3);
-  Engine e(s.st, start, params(1, 8, 0.1));
+void expect_slab_invariant(Engine& e) {
   for (int round = 0; round < 2; ++round) {
     const std::vector<size_t>& sl = e.slabs();
-    ASSERT_GE(sl.size(), 8u) << "the column should give several slabs";
+    ASSERT_GE(sl.size(), 8u) << "the scene should give several slabs";
     ASSERT_EQ(sl.front(), 0u);
     ASSERT_EQ(sl.back(), e.size());
     std::vector<size_t> slab_of(e.size());
@@ -119,12 +123,35 @@ TEST(Tiles, PairsJoinOnlyASlabAndTheNextAndBackPairsStayInTheirSlab) {
   }
 }
 
+}  // namespace
+
+TEST(Tiles, PairsJoinOnlyASlabAndTheNextAndBackPairsStayInTheirSlab) {
+  const Frame start = settled();
+  Scene s = column(3);
+  Engine e(s.st, start, params(1, 8, 0.1));
+  EXPECT_FALSE(e.sweeps_folded_x()) << "a column taller than wide is swept in z";
+  expect_slab_invariant(e);
+}
+
+// A bed more than twice as long as it is high is swept along x folded at the seam: a layer is
+// the two sheets at the same distance either side of it, so the layers' pairs form the same
+// chain of slabs, the seam's pairs inside the first slab and the middle's inside the last.
+TEST(Tiles, ALongBedIsSweptInXFoldedAtTheSeamWithTheSameSlabChain) {
+  Scene s = long_bed(5);
+  const Frame start = settled(s);
+  Engine e(s.st, start, params(1, 8, 0.1));
+  EXPECT_TRUE(e.sweeps_folded_x());
+  // Folded layers of half a cell: slabs about one interaction range (~1.1) thick over the
+  // half length of 16.8, against ~7 z slabs of the 7-layer bed.
+  EXPECT_GE(e.slabs().size() - 1, 11u);
+  expect_slab_invariant(e);
+}
+
 // One thread: a tile sums each particle's forces in row order, as the one-step loop does, so
 // while neither rebuilds its list (a wide skin) the two give the same state to the bit, and
 // record the same contacts in the same order.  Only the energy sums are added in another order.
-TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) {
-  const Frame start = settled();
-  Scene s = column(3);
+namespace {
+void expect_tiles_match_step_loop(const Scene& s, const Frame& start) {
   Engine steps(s.st, start, params(1, 1, 0.5));
   Engine tiles(s.st, start, params(1, 8, 0.5));
   const size_t b0 = steps.neighbors().builds(), b1 = tiles.neighbors().builds();
@@ -147,13 +174,20 @@ TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) {
   EXPECT_NEAR(db.work_external, da.work_external, 1e-10 * std::fabs(da.work_external));
   EXPECT_EQ(tiles.late_rebuilds(), 0u);
 }
+}  // namespace
+
+TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBit) { expect_tiles_match_step_loop(column(3), settled()); }
+
+TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBitFoldedInX) {
+  const Scene s = long_bed(5);
+  expect_tiles_match_step_loop(s, settled(s));
+}
 
 // Two threads: two wavefronts meet at a slab boundary that follows the threads' speeds.  A
 // force is the sum over its own slab's pairs plus the sum over the slab below's, whichever
 // thread formed them, so the results do not depend on where the boundary is.
-TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) {
-  const Frame start = settled();
-  Scene s = column(3);
+namespace {
+void expect_split_independent(const Scene& s, const Frame& start) {
   // Thread 1 fixed at a fifth, at 2.5 times and at 1000 times thread 0's speed (the last puts
   // the boundary at the first slab), and the split that follows the measured speeds.
   const double speeds[] = {0.2, 2.5, 1000, 0};
@@ -181,6 +215,14 @@ TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) {
     EXPECT_EQ(a.frame().contacts.i, b.frame().contacts.i);
     EXPECT_EQ(b.late_rebuilds(), 0u);
   }
+}
+}  // namespace
+
+TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) { expect_split_independent(column(3), settled()); }
+
+TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplitFoldedInX) {
+  const Scene s = long_bed(5);
+  expect_split_independent(s, settled(s));
 }
 
 // Two threads against one: the same physics, summed in another order.  The states start
