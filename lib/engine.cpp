@@ -1522,6 +1522,10 @@ Frame Engine::frame() const {
   f.time = time_;
   f.step = step_;
   f.position = unpermuted(x_);
+  // Between list builds a particle may have crossed a periodic face: the frame holds it
+  // inside the box, so that the frame is a valid initial state (after a build, as dem-run
+  // writes its frames, every position is inside already and is kept to the bit).
+  for (Vec3& x : f.position) x = box_.wrap(x);
   f.velocity = unpermuted(v_);
   f.omega = unpermuted(w_);
   f.force = unpermuted(f_);

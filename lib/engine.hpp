@@ -50,7 +50,8 @@ class Engine {
 
   /// Advances n steps.  If `record_last` is set, the contacts of the last step are recorded.
   void run(int64_t n, bool record_last = false);
-  /// The current state as a frame (contacts as recorded by the last run(..., true), if any).
+  /// The current state as a frame (contacts as recorded by the last run(..., true), if any),
+  /// positions wrapped into the box along its periodic axes.
   Frame frame() const;
   /// Rebuilds the neighbour list now (done after every written frame so that a resumed run
   /// continues with the same list).  Inside a parallel region every thread of the team calls

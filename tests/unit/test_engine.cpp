@@ -247,6 +247,33 @@ TEST(Conservation, MomentumIsConservedInAPeriodicBox) {
   EXPECT_LT(norm(p1 - p0), 1e-12 * scale);
 }
 
+// A frame taken between list builds (a wide skin: no build for the whole run) holds every
+// position inside the periodic box, although particles crossed its faces since the last
+// build; so it is a valid initial state again, and the state it restarts is the same.
+TEST(Frames, AFrameBetweenListBuildsIsInsideThePeriodicBoxAndRestarts) {
+  Scene s = periodic_gas(30, 0.5, 0.5, 5, 6.0);
+  EngineParams p;
+  p.neighbor.skin = 3.0;
+  Engine e(s.st, s.f, p);
+  const size_t builds = e.neighbors().builds();
+  e.run(3000);  // |v| ~ 1 for 0.3 time units: many of the 30 cross a face
+  ASSERT_EQ(e.neighbors().builds(), builds) << "premise: no list build in the run";
+  const Frame f = e.frame();
+  const Box& b = s.st.setup.box;
+  size_t crossed = 0;
+  const std::vector<Vec3> raw = e.position();
+  for (size_t i = 0; i < f.position.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_GE(f.position[i][k], b.lo[k]);
+      EXPECT_LT(f.position[i][k], b.hi[k]);
+    }
+    crossed += raw[i] != f.position[i] ? 1 : 0;
+    EXPECT_LT(norm(b.minimum_image(raw[i] - f.position[i])), 1e-12);
+  }
+  EXPECT_GT(crossed, 0u) << "premise: some particle left the box since the last build";
+  EXPECT_NO_THROW(Engine(s.st, f, p));
+}
+
 // Energy budget: kinetic + rotational + elastic + dissipated - work of external forces is
 // constant.  The dissipation is integrated from the dashpot and sliding power
 // (trapezoidal), so the budget closes to the integration error, not by construction.

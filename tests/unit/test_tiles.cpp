@@ -75,7 +75,6 @@ EngineParams params(int threads, int tiles, double skin) {
 Frame settled(const Scene& scene) {
   Engine e(scene.st, scene.f, params(1, 1, 0.1));
   e.run(10000, true);
-  e.rebuild();  // wraps the positions into the periodic box, as dem-run does before a frame
   return e.frame();
 }
 Frame settled() { return settled(column(3)); }
