@@ -34,6 +34,7 @@ struct Box {
       s -= L * std::floor(s / L);
       if (s >= L) s -= L;  // floor rounding can give exactly L
       p[k] = lo[k] + s;
+      if (p[k] >= hi[k]) p[k] = lo[k];  // lo + s can round up to hi when lo != 0
     }
     return p;
   }

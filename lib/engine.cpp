@@ -269,9 +269,11 @@ void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
   // first build).  The time tiles' slabs are layers of consecutive rows, so the sweep
   // coordinate decides their size.  It is z (horizontal layers), unless x is periodic and more
   // than twice the bed's height: then it is x folded at the periodic seam, |x - x_seam|, so
-  // that each layer is the pair of vertical sheets at the same distance either side of the
-  // seam, and a pair joins layers no further apart than its particles' x cells are.  A long
-  // chute's layers then hold as many particles as a short one's (2 Ly H against Lx Ly).
+  // that each layer is the pair of vertical sheets at the same distance (in fine cells) either
+  // side of the seam, and a pair joins layers no further apart than its particles' x cells
+  // are.  A long chute's layers then hold as many particles as a short one's (2 Ly H against
+  // Lx Ly).  The height is the highest particle's, so a particle flung far above the bed can
+  // switch a build back to z: a pure function of the positions still.
   const double cell = sort_cell_;
   double zlo = box_.lo.z, zhi = box_.lo.z;
   for (size_t i = 0; i < n_; ++i) {
@@ -289,7 +291,6 @@ void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
   sort_key_.resize(n_);
   int64_t cells = 1;
   for (size_t i = 0; i < n_; ++i) {
-    const int64_t cx = std::min(nx - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].x - box_.lo.x) / cell)));
     const int64_t cy = std::min(ny - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].y - box_.lo.y) / cell)));
     const int64_t cz = std::min(nz - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].z - zlo) / cell)));
     if (fold_x_) {
@@ -298,6 +299,7 @@ void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
       const int64_t layer = std::min(cf, mirror), side = cf > mirror ? 1 : 0;
       sort_key_[i] = ((layer * nz + cz) * ny + cy) * 2 + side;
     } else {
+      const int64_t cx = std::min(nx - 1, std::max<int64_t>(0, static_cast<int64_t>((x_[i].x - box_.lo.x) / cell)));
       sort_key_[i] = (cz * ny + cy) * nx + cx;
     }
     cells = std::max(cells, sort_key_[i] + 1);
@@ -1125,8 +1127,9 @@ void Engine::run(int64_t n, bool record_last) {
 }
 
 void Engine::partition_slabs() {
-  // Slabs of consecutive rows (z-sorted, so horizontal layers) such that a row's pairs reach
-  // only its own slab and the next: far_[a] is the highest row paired with row a, and the
+  // Slabs of consecutive rows (sorted with the sweep coordinate slowest, sort_spatially: so
+  // horizontal layers, or pairs of vertical sheets folded at the x seam) such that a row's
+  // pairs reach only its own slab and the next: far_[a] is the highest row paired with row a, and the
   // boundary s_{k+2} lies above far_ of every row before s_{k+1}.  A large particle's row also
   // holds partners below it (j < i); those must be in its own slab, so no boundary falls
   // between a large row and its lowest partner.  Each slab is otherwise as thin as that allows,
@@ -1503,7 +1506,7 @@ Diagnostics Engine::diagnostics() const {
     if (fixed_[i]) continue;
     d.kinetic += 0.5 * mass_[i] * norm2(v_[i]);
     d.rotational += 0.5 * inertia_[i] * norm2(w_[i]);
-    d.gravity_potential -= mass_[i] * dot(g_, x_[i]);
+    d.gravity_potential -= mass_[i] * dot(g_, box_.wrap(x_[i]));  // of the positions frame() gives
     if (spring_k_[i] != 0 && !std::isinf(spring_k_[i])) {
       const double dz = x_[i].z - anchor_[i];
       d.spring_potential += 0.5 * spring_k_[i] * dz * dz;

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <random>
 
 using namespace gs;
@@ -247,9 +248,30 @@ TEST(Conservation, MomentumIsConservedInAPeriodicBox) {
   EXPECT_LT(norm(p1 - p0), 1e-12 * scale);
 }
 
+// Wrapping lands in [lo, hi) and leaves what it returns unchanged, also where lo + s rounds up
+// to hi (lo = -0.3, x = -0.3000000000000001: s = L - 2 ulp, and -0.3 + s rounds to 0.7): a
+// rebuild must not store a position that the next wrap moves a box length away.
+TEST(Frames, WrappingLandsInsideTheBoxAndKeepsWhatItReturns) {
+  for (const double lo : {-0.3, 0.3}) {
+    Box b;
+    b.lo = {lo, 0, 0};
+    b.hi = {0.7, 1, 1};
+    std::vector<double> xs = {0.7, 1.7, -1.3, 0.5, std::nextafter(0.7, 0.0)};
+    double x = lo;
+    for (int ulps = 1; ulps <= 4; ++ulps) xs.push_back(x = std::nextafter(x, -1.0));
+    for (double xk : xs) {
+      const Vec3 w = b.wrap({xk, 0.5, 0.5});
+      EXPECT_GE(w.x, b.lo.x) << lo << " " << xk;
+      EXPECT_LT(w.x, b.hi.x) << lo << " " << xk;
+      EXPECT_EQ(b.wrap(w), w) << lo << " " << xk;
+    }
+    EXPECT_EQ(b.wrap({0.5, 0.5, 0.5}).x, 0.5) << "a coordinate inside is kept to the bit";
+  }
+}
+
 // A frame taken between list builds (a wide skin: no build for the whole run) holds every
 // position inside the periodic box, although particles crossed its faces since the last
-// build; so it is a valid initial state again, and the state it restarts is the same.
+// build; so it is a valid initial state again, which restarts at exactly those positions.
 TEST(Frames, AFrameBetweenListBuildsIsInsideThePeriodicBoxAndRestarts) {
   Scene s = periodic_gas(30, 0.5, 0.5, 5, 6.0);
   EngineParams p;
@@ -268,10 +290,13 @@ TEST(Frames, AFrameBetweenListBuildsIsInsideThePeriodicBoxAndRestarts) {
       EXPECT_LT(f.position[i][k], b.hi[k]);
     }
     crossed += raw[i] != f.position[i] ? 1 : 0;
-    EXPECT_LT(norm(b.minimum_image(raw[i] - f.position[i])), 1e-12);
+    // the same point: moved by whole box lengths, which round by ~1 ulp of L = 6 (9e-16)
+    EXPECT_LT(norm(b.minimum_image(raw[i] - f.position[i])), 1e-14);
   }
   EXPECT_GT(crossed, 0u) << "premise: some particle left the box since the last build";
-  EXPECT_NO_THROW(Engine(s.st, f, p));
+  std::unique_ptr<Engine> again;
+  ASSERT_NO_THROW(again = std::make_unique<Engine>(s.st, f, p));
+  EXPECT_EQ(again->position(), f.position);
 }
 
 // Energy budget: kinetic + rotational + elastic + dissipated - work of external forces is
