@@ -1318,6 +1318,7 @@ void Engine::run_tiled(int64_t n) {
       const double t0 = omp_get_wtime();
       const double waited = tid == 0 ? tile_up(levels) : tile_down(levels);
       tkick_[static_cast<size_t>(tid)].busy = omp_get_wtime() - t0 - waited;
+      boundary_wait_[tid] += waited;
 #pragma omp barrier
 #pragma omp single
       {

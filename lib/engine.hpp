@@ -70,6 +70,9 @@ class Engine {
   /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
+  /// Two threads in tiles: the seconds each thread has waited for the other at their shared
+  /// slab boundary (for --timing; 0 with one thread).
+  double boundary_wait(int thread) const { return boundary_wait_[thread]; }
   /// Time tiles run so far (0 if every step went through the untiled loop).
   size_t tiles_run() const { return tiles_run_; }
   /// Whether the last spatial sort swept x folded at the periodic seam (else z): see sort_spatially().
@@ -213,6 +216,7 @@ class Engine {
   bool late_trip_ = false;              ///< a particle left the skin inside a tile: rebuild before the next
   size_t late_trips_ = 0;
   size_t tiles_run_ = 0;
+  double boundary_wait_[2] = {0, 0};
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to
   std::vector<std::vector<Vec3>> ttrack_fn_, ttrack_ft_;

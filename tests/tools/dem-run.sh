@@ -64,7 +64,7 @@ for th in 1 2; do
   t0=$(date +%s%N)
   $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tfull$th.h5" -q --timing 2> "$TMP/tfull$th.log" || not_ok "tiled run, $th threads"
   tms=$(( ($(date +%s%N) - t0) / 1000000 ))
-  check "the run without a series ran in tiles of 8 steps ($th threads)" grep -Eq "tile_steps=8 tiles=[1-9][0-9]* .*late_rebuilds=0" "$TMP/tfull$th.log"
+  check "the run without a series ran in tiles of 8 steps, swept in z ($th threads)" grep -Eq "tile_steps=8 tiles=[1-9][0-9]* slabs=[0-9]+ sweep=z .*late_rebuilds=0" "$TMP/tfull$th.log"
   rm -f "$TMP/tcut$th.h5"*
   $DR "${tiled[@]}" --t-end 3 --threads $th -o "$TMP/tcut$th.h5" -q &
   pid=$!
@@ -81,6 +81,15 @@ for th in 1 2; do
   $DR "${tiled[@]}" --t-end 1.5 --threads $th -o "$TMP/tshort$th.h5" -q
   $DR --resume "$TMP/tshort$th.h5" --t-end 3 -q
   check "tiled run extended is bitwise identical ($th threads)" h5diff -q "$TMP/tfull$th.h5" "$TMP/tshort$th.h5" /frames /frames
+done
+# A chute more than twice as long as its bed is high: slabs swept along x folded at the seam.
+long=(--scenario chute --lx 40 --ly 7 --lz 30 --n-bulk 1200 --tc 0.02 --frame-interval 0.1 --seed 3 --sample-interval 0)
+for th in 1 2; do
+  $DR "${long[@]}" --t-end 3 --threads $th -o "$TMP/lfull$th.h5" -q --timing 2> "$TMP/lfull$th.log" || not_ok "long chute, $th threads"
+  check "the long chute ran in tiles swept in x, folded at the seam ($th threads)" grep -Eq "tiles=[1-9][0-9]* slabs=[0-9]+ sweep=x-folded .*late_rebuilds=0" "$TMP/lfull$th.log"
+  $DR "${long[@]}" --t-end 1.5 --threads $th -o "$TMP/lshort$th.h5" -q
+  $DR --resume "$TMP/lshort$th.h5" --t-end 3 -q
+  check "the long chute extended is bitwise identical ($th threads)" h5diff -q "$TMP/lfull$th.h5" "$TMP/lshort$th.h5" /frames /frames
 done
 $DR "${tiled[@]}" --t-end 3 --tile-steps 1 -o "$TMP/tuntiled.h5" -q --timing 2> "$TMP/tuntiled.log"
 check "--tile-steps 1 runs no tiles" grep -q "tile_steps=1 tiles=0 " "$TMP/tuntiled.log"
