@@ -1129,8 +1129,8 @@ void Engine::run(int64_t n, bool record_last) {
 void Engine::partition_slabs() {
   // Slabs of consecutive rows (sorted with the sweep coordinate slowest, sort_spatially: so
   // horizontal layers, or pairs of vertical sheets folded at the x seam) such that a row's
-  // pairs reach only its own slab and the next: far_[a] is the highest row paired with row a, and the
-  // boundary s_{k+2} lies above far_ of every row before s_{k+1}.  A large particle's row also
+  // pairs reach only its own slab and the next: far_[a] is the highest row paired with row a,
+  // and the boundary s_{k+2} lies above far_ of every row before s_{k+1}.  A large particle's row also
   // holds partners below it (j < i); those must be in its own slab, so no boundary falls
   // between a large row and its lowest partner.  Each slab is otherwise as thin as that allows,
   // about one interaction range.
