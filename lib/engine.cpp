@@ -29,6 +29,11 @@ constexpr int kBlock = 64;        ///< contacts per block: staged inputs and res
 constexpr int kFieldStride = kBlock + 8;
 constexpr int kBlockFields = 23;  ///< result arrays per block (BlockField)
 constexpr int kStageFields = 21;  ///< staged input arrays per block (StageField)
+/// Two threads in tiles: how far thread 0's share of the estimated cost may move from one half
+/// as the split follows the threads' speeds.  0.12 admits speeds in a ratio up to 1.6 at
+/// least (the cores of the bench machine were seen 1.4 apart); each slab in the range pays
+/// ~8 % more for summing the slab below's pairs apart (docs/performance.md, session 7).
+constexpr double kSplitReach = 0.12;
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -1187,23 +1192,46 @@ void Engine::slabs_from_reach() {
   for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
   for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
   slab_sums_.resize(ns * static_cast<size_t>(p_.tile_steps));
-  flow_.resize(split_sums() ? n_ : 0);
-  tlow_.resize(split_sums() ? n_ : 0);
+  flow_.resize(nthreads_ == 2 ? n_ : 0);
+  tlow_.resize(nthreads_ == 2 ? n_ : 0);
+  choose_split_range();
   choose_split();
 }
 
+void Engine::choose_split_range() {
+  // The slabs whose first row the split may be: from the last where thread 0's share of the
+  // estimated cost is at most 1/2 - kSplitReach to the first where it is at least 1/2 +
+  // kSplitReach (so a heavy slab, an intruder's, cannot close the range).  Only they sum the
+  // slab below's pairs apart; the range depends on the slabs' costs alone, not on speeds.
+  const size_t ns = slab_.size() - 1;
+  split_lo_ = split_hi_ = ns;
+  if (nthreads_ != 2 || ns < 4) return;
+  double total = 0;
+  for (double c : slab_cost_) total += c;
+  double below = 0;
+  size_t lo = 1, hi = ns - 1;
+  for (size_t m = 1; m < ns; ++m) {
+    below += slab_cost_[m - 1];
+    if (below <= (0.5 - kSplitReach) * total) lo = m;
+    if (below >= (0.5 + kSplitReach) * total) { hi = m; break; }
+  }
+  split_lo_ = lo;
+  split_hi_ = std::max(hi, lo);
+}
+
 void Engine::choose_split() {
-  // Thread 0 takes slabs [0, m), thread 1 [m, ns): the m that makes the two halves take the
-  // same time at the threads' measured speeds (cost per second, 1 until measured).  The
-  // results do not depend on m, so the split may follow the cores' speeds.
+  // Thread 0 takes slabs [0, m), thread 1 [m, ns): the m in [split_lo_, split_hi_] that makes
+  // the two halves take the same time at the threads' measured speeds (cost per second, 1
+  // until measured).  The results do not depend on m within that range.
   const size_t ns = slab_.size() - 1;
   tile_split_ = ns;
   if (nthreads_ != 2 || ns < 4) return;
   double total = 0;
   for (double c : slab_cost_) total += c;
   double below = 0, best = std::numeric_limits<double>::infinity();
-  for (size_t m = 1; m < ns; ++m) {
+  for (size_t m = 1; m <= split_hi_; ++m) {
     below += slab_cost_[m - 1];
+    if (m < split_lo_) continue;
     const double t = std::max(below / split_rate_[0], (total - below) / split_rate_[1]);
     if (t < best) { best = t; tile_split_ = m; }
   }
@@ -1214,23 +1242,30 @@ bool Engine::tiled() const {
 }
 
 void Engine::slab_forces(bool record, double disp_dt) {
-  // The forces of the current positions summed as the tiles sum them, in one thread.
+  // The forces of the current positions summed as the tiles sum them, in one thread: the
+  // slabs below split_hi_ in thread 0's order (up), the others in thread 1's (down).  The
+  // energy sums are added in slab order.
   const size_t ns = slab_.size() - 1;
   std::fill(f_.begin(), f_.end(), Vec3{});
   std::fill(t_.begin(), t_.end(), Vec3{});
-  ThreadSums sums;
+  std::vector<ThreadSums>& parts = slab_parts_;
+  parts.assign(ns, ThreadSums{});
   size_t lo = n_, hi = 0;
   tcontacts_[0].clear();
+  const auto slab = [&](size_t q) {
+    pair_rows(0, slab_[q], slab_[q + 1], 0, below_apart(q + 1) ? slab_[q + 1] : n_, record, false, disp_dt,
+              parts[q], lo, hi, flow_.data(), tlow_.data());
+  };
+  for (size_t q = 0; q < std::min(split_hi_, ns); ++q) slab(q);
+  for (size_t q = ns; q-- > split_hi_;) slab(q);
+  ThreadSums sums;
   for (size_t q = 0; q < ns; ++q) {
-    ThreadSums part;
-    const size_t own0 = split_sums() ? slab_[q] : 0, own1 = split_sums() ? slab_[q + 1] : n_;
-    pair_rows(0, slab_[q], slab_[q + 1], own0, own1, record, false, disp_dt, part, lo, hi, flow_.data(), tlow_.data());
-    sums.dissipation += part.dissipation;
-    sums.loss += part.loss;
-    sums.elastic += part.elastic;
-    sums.contacts += part.contacts;
+    if (below_apart(q)) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), slab_[q], slab_[q + 1]);
+    sums.dissipation += parts[q].dissipation;
+    sums.loss += parts[q].loss;
+    sums.elastic += parts[q].elastic;
+    sums.contacts += parts[q].contacts;
   }
-  if (split_sums()) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), 0, n_);
   body_forces(0, n_);
   dissipated_ += sums.loss;
   last_dissipation_power_ = sums.dissipation;
@@ -1348,12 +1383,12 @@ void Engine::tile_drift(int tid, size_t q, int t) {
 }
 
 void Engine::tile_pairs(int tid, size_t q, int t) {
-  // Two threads: forces on the slab's own particles go to f_, t_, on the slab above to flow_,
-  // tlow_.  One thread: all to f_, t_.
+  // Forces on the slab above go to flow_, tlow_ if it sums the slab below's pairs apart, else
+  // to f_, t_ with the rest.
   ThreadSums sums;
   size_t lo = n_, hi = 0;
-  const size_t own0 = split_sums() ? slab_[q] : 0, own1 = split_sums() ? slab_[q + 1] : n_;
-  pair_rows(tid, slab_[q], slab_[q + 1], own0, own1, false, false, dt_, sums, lo, hi, flow_.data(), tlow_.data());
+  const size_t own1 = below_apart(q + 1) ? slab_[q + 1] : n_;
+  pair_rows(tid, slab_[q], slab_[q + 1], 0, own1, false, false, dt_, sums, lo, hi, flow_.data(), tlow_.data());
   LevelSums& L = slab_sums(q, t);
   L.dissipation = sums.dissipation;
   L.loss = sums.loss;
@@ -1361,12 +1396,12 @@ void Engine::tile_pairs(int tid, size_t q, int t) {
 }
 
 void Engine::tile_kick(int tid, size_t q, int t, bool last) {
-  // Two threads: a particle's force is the sum over its own slab's pairs plus that over the
-  // pairs of the slab below, each in row order and added in this order, whichever thread
-  // summed them: the same for any split.  One thread sums them in row order into one sum,
-  // as the untiled loop does.
+  // A particle's force adds its slab's pairs and the slab below's, each in row order.  Thread
+  // 0, sweeping up, adds the slab below's first; thread 1, sweeping down, its own slab's.  The
+  // slabs where the split may fall (two threads) sum the two apart and add them here, so the
+  // results are the same wherever in that range the split is.
   const size_t b = slab_[q], e = slab_[q + 1];
-  if (split_sums()) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
+  if (below_apart(q)) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
   body_forces(b, e);
   slab_sums(q, t).final_work = final_kick(b, e);
   if (!last) return;

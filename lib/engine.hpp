@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace gs {
@@ -67,6 +68,9 @@ class Engine {
   const std::vector<size_t>& slabs() const { return slab_; }
   /// Two threads in tiles: the first slab of thread 1's share.
   size_t tile_split() const { return tile_split_; }
+  /// Two threads in tiles: the first and last slab the split may be (the range follows the
+  /// slabs' estimated costs, so that results do not depend on the threads' speeds).
+  std::pair<size_t, size_t> split_range() const { return {split_lo_, split_hi_}; }
   /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
@@ -208,8 +212,12 @@ class Engine {
   double split_rate_[2] = {1, 1};       ///< measured cost per busy second of each thread
   std::vector<int32_t> far_, near_;     ///< scratch of partition_slabs
   std::vector<LevelSums> slab_sums_;    ///< per slab and step of a tile: its sums
-  /// Two threads: the pairs of the slab below summed apart (flow_, tlow_).
-  bool split_sums() const { return nthreads_ == 2; }
+  /// Two threads: slab q sums the pairs of the slab below apart (flow_, tlow_), so that its
+  /// sums are the same whichever thread forms those pairs: the slabs the split may be.
+  bool below_apart(size_t q) const { return q >= split_lo_ && q <= split_hi_ && q < slab_.size() - 1; }
+  void choose_split_range();
+  size_t split_lo_ = 0, split_hi_ = 0;  ///< two threads: tile_split_ stays in [split_lo_, split_hi_]
+  std::vector<ThreadSums> slab_parts_;  ///< scratch of slab_forces: each slab's sums
   std::vector<Vec3> flow_, tlow_;       ///< force and torque on each particle from the pairs of the slab below
   std::atomic<int> iface_d_{0};         ///< steps of the tile for which thread 1 drifted its bottom slab
   std::atomic<int> iface_p_{0};         ///< steps for which thread 0 summed its pairs onto that slab

@@ -184,14 +184,16 @@ TEST(Tiles, OneThreadTilesGiveTheStepLoopsStateBitForBitFoldedInX) {
   expect_tiles_match_step_loop(s, settled(s));
 }
 
-// Two threads: two wavefronts meet at a slab boundary that follows the threads' speeds.  A
-// force is the sum over its own slab's pairs plus the sum over the slab below's, whichever
-// thread formed them, so the results do not depend on where the boundary is.
+// Two threads: two wavefronts meet at a slab boundary that follows the threads' speeds within
+// a range of slabs fixed by the slabs' costs.  A slab in that range sums its own pairs and the
+// slab below's apart, whichever thread formed them; thread 0's slabs below it add the slab
+// below's first, thread 1's above it their own first.  So the results do not depend on where
+// in the range the boundary is.
 namespace {
 void expect_split_independent(const Scene& s, const Frame& start) {
-  // Thread 1 fixed at a fifth, at 2.5 times and at 1000 times thread 0's speed (the last puts
-  // the boundary at the first slab), and the split that follows the measured speeds.
-  const double speeds[] = {0.2, 2.5, 1000, 0};
+  // Thread 1 fixed at 0.8 and 1.25 times thread 0's speed (inside the range), at a fifth and
+  // at 1000 times (clamped to its ends), and the split that follows the measured speeds.
+  const double speeds[] = {0.8, 1.25, 0.2, 1000, 0};
   std::vector<std::unique_ptr<Engine>> runs;
   for (double v : speeds) {
     EngineParams p = params(2, 8, 0.1);
@@ -199,10 +201,13 @@ void expect_split_independent(const Scene& s, const Frame& start) {
     runs.push_back(std::make_unique<Engine>(s.st, start, p));
   }
   const Engine& a = *runs[0];
-  std::printf("slabs %zu, splits %zu, %zu, %zu\n", a.slabs().size() - 1, a.tile_split(), runs[1]->tile_split(),
-              runs[2]->tile_split());
-  EXPECT_GT(a.tile_split(), runs[1]->tile_split()) << "the speeds should move the split";
-  EXPECT_EQ(runs[2]->tile_split(), 1u) << "a very fast thread 1 should take all but the first slab";
+  const auto [lo, hi] = a.split_range();
+  std::printf("slabs %zu, range %zu-%zu, splits %zu, %zu, %zu, %zu\n", a.slabs().size() - 1, lo, hi, a.tile_split(),
+              runs[1]->tile_split(), runs[2]->tile_split(), runs[3]->tile_split());
+  ASSERT_GE(hi, lo + 2) << "premise: the range should span several slabs (the splits compared below)";
+  EXPECT_GE(a.tile_split(), runs[1]->tile_split()) << "a faster thread 1 should not get fewer slabs";
+  EXPECT_EQ(runs[2]->tile_split(), hi) << "a slow thread 1 should get the range's last slab";
+  EXPECT_EQ(runs[3]->tile_split(), lo) << "a very fast thread 1 should get the range's first slab";
   const size_t b0 = a.neighbors().builds();
   for (auto& e : runs) e->run(1000, true);
   EXPECT_GT(a.neighbors().builds(), b0 + 2) << "the window should include rebuilds";
@@ -224,6 +229,27 @@ TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplit) { expect_split_in
 TEST(Tiles, TwoThreadsGiveTheSameBitsWhereverTheSlabsAreSplitFoldedInX) {
   const Scene s = long_bed(5);
   expect_split_independent(s, settled(s));
+}
+
+// A recorded step (each written frame has one) is a serial step that sums the forces as the
+// two threads' tiles do, slab by slab in each thread's order, so recording every 50 steps
+// leaves the state of a run that records only its last step unchanged, to the bit.  A wide
+// skin keeps the list from being rebuilt at different moments in the two runs.
+TEST(Tiles, TwoThreadsRecordedStepsLeaveTheTrajectoryUnchanged) {
+  const Frame start = settled();
+  Scene s = column(3);
+  Engine once(s.st, start, params(2, 8, 0.5)), often(s.st, start, params(2, 8, 0.5));
+  const size_t b0 = once.neighbors().builds(), b1 = often.neighbors().builds();
+  once.run(200, true);
+  for (int k = 0; k < 4; ++k) often.run(50, true);
+  ASSERT_EQ(once.neighbors().builds(), b0) << "premise: no rebuild in the window";
+  ASSERT_EQ(often.neighbors().builds(), b1) << "premise: no rebuild in the window";
+  const auto [lo, hi] = once.split_range();
+  ASSERT_LT(hi + 1, once.slabs().size() - 1) << "premise: slabs above the range, summed in thread 1's order";
+  ASSERT_GT(lo, 1u) << "premise: slabs below the range, summed in thread 0's order";
+  EXPECT_GT(often.tiles_run(), 20u);
+  expect_same_state(once, often);
+  EXPECT_EQ(once.frame().contacts.force_normal, often.frame().contacts.force_normal);
 }
 
 // Two threads against one: the same physics, summed in another order.  The states start
