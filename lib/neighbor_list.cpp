@@ -58,33 +58,33 @@ double NeighborList::small_radius(const std::vector<double>& radius, const Neigh
 void NeighborList::build(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
                          const std::vector<uint8_t>& fixed, const NeighborListParams& p,
                          const std::vector<int32_t>* old_to_new) {
-  // The setup (cells) in one thread, the rows split between the threads of the calling team
-  // (each into its own part), then the parts joined in row order: the list is the same for any
+  // Called by every thread of a team (or outside any parallel region).  Each thread takes the
+  // rows [n t / nt, n (t + 1) / nt): it collects their springs, bins them into the cells and
+  // forms their pairs, each into its own part; the parts are joined in row order.  Only the
+  // grid and the cells' prefix sums are set up by one thread.  The list is the same for any
   // number of threads.
 #pragma omp single
-  prepare(box, pos, radius, fixed, p, old_to_new, omp_get_num_threads());
+  setup(box, pos, radius, p, omp_get_num_threads());
   const size_t n = pos.size(), nt = parts_.size(), t = static_cast<size_t>(omp_get_thread_num());
-  fill_rows(box, pos, radius, fixed, n * t / nt, n * (t + 1) / nt, parts_[t]);
+  const size_t r0 = n * t / nt, r1 = n * (t + 1) / nt;
+  Part& part = parts_[t];
+  collect_springs(r0, r1, old_to_new, part);
+  count_cells(pos, r0, r1, part);
+#pragma omp barrier
+#pragma omp single
+  place_cells();
+  bin_rows(pos, radius, fixed, r0, r1, part);
+#pragma omp barrier
+  fill_rows(box, pos, radius, fixed, r0, r1, part);
 #pragma omp barrier
   join(pos, t);
 }
 
-void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
-                           const std::vector<uint8_t>& fixed, const NeighborListParams& p,
-                           const std::vector<int32_t>* old_to_new, int threads) {
+void NeighborList::setup(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+                         const NeighborListParams& p, int threads) {
   const size_t n = pos.size();
   skin_ = p.skin;
-  // The springs to carry over: only pairs in contact have one (others are exactly zero).
-  carried_.clear();
-  if (offset_.size() == n + 1)
-    for (size_t i = 0; i < n; ++i)
-      for (size_t k = offset_[i]; k < offset_[i + 1]; ++k)
-        if (history_[k] != Vec3{}) {
-          const int32_t a = old_to_new ? (*old_to_new)[i] : static_cast<int32_t>(i);
-          const int32_t b = old_to_new ? (*old_to_new)[static_cast<size_t>(j_[k])] : j_[k];
-          carried_.push_back({a, b, history_[k]});
-        }
-
+  parts_.resize(static_cast<size_t>(threads));
   for (int sx = -1; sx <= 1; ++sx)
     for (int sy = -1; sy <= 1; ++sy)
       for (int sz = -1; sz <= 1; ++sz)
@@ -105,8 +105,6 @@ void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const s
   for (int32_t i : large_) is_large_[i] = 1;
 
   cell_ = std::max(2 * r_small + skin_, 1e-12);
-  int nc[3];
-  double lo[3], cl[3];
   double zmin = box.lo.z, zmax = box.hi.z;
   for (size_t i = 0; i < n; ++i) { zmin = std::min(zmin, pos[i].z); zmax = std::max(zmax, pos[i].z); }
   for (int k = 0; k < 3; ++k) {
@@ -119,40 +117,74 @@ void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const s
       }
       a -= 1e-9; b += 1e-9;
     }
-    lo[k] = a;
-    nc[k] = std::max(1, static_cast<int>(std::floor((b - a) / cell_)));
-    if (nc[k] > 4096) nc[k] = 4096;
-    cl[k] = (b - a) / nc[k];
+    lo_[k] = a;
+    nc_[k] = std::max(1, static_cast<int>(std::floor((b - a) / cell_)));
+    if (nc_[k] > 4096) nc_[k] = 4096;
+    cl_[k] = (b - a) / nc_[k];
   }
-  const size_t ncell = static_cast<size_t>(nc[0]) * nc[1] * nc[2];
-  auto cell_coord = [&](const Vec3& x, int k) {
-    int c = static_cast<int>(std::floor((x[k] - lo[k]) / cl[k]));
-    return std::min(std::max(c, 0), nc[k] - 1);
-  };
-  auto cell_index = [&](int cx, int cy, int cz) { return (static_cast<size_t>(cz) * nc[1] + cy) * nc[0] + cx; };
-  // Small particles binned by a counting sort: cell c holds cell_members_[cell_start_[c] ..
-  // cell_start_[c+1]) in increasing particle order, with their positions, radii and fixed
-  // flags copied alongside, so that the candidate loop below reads contiguous memory.
-  cell_start_.assign(ncell + 1, 0);
+  r_small_ = r_small;
   cell_of_.resize(n);
-  for (size_t i = 0; i < n; ++i) {
+}
+
+void NeighborList::collect_springs(size_t r0, size_t r1, const std::vector<int32_t>* old_to_new, Part& part) {
+  // The springs to carry over from the old list: only pairs in contact have one (others are
+  // exactly zero).
+  part.carried.clear();
+  if (offset_.size() != cell_of_.size() + 1) return;  // no old list of these particles
+  for (size_t i = r0; i < r1; ++i)
+    for (size_t k = offset_[i]; k < offset_[i + 1]; ++k)
+      if (history_[k] != Vec3{}) {
+        const int32_t a = old_to_new ? (*old_to_new)[i] : static_cast<int32_t>(i);
+        const int32_t b = old_to_new ? (*old_to_new)[static_cast<size_t>(j_[k])] : j_[k];
+        part.carried.push_back({a, b, history_[k]});
+      }
+}
+
+void NeighborList::count_cells(const std::vector<Vec3>& pos, size_t r0, size_t r1, Part& part) {
+  const size_t ncell = static_cast<size_t>(nc_[0]) * nc_[1] * nc_[2];
+  part.in_cell.assign(ncell, 0);
+  for (size_t i = r0; i < r1; ++i) {
     if (is_large_[i]) continue;
-    cell_of_[i] = static_cast<int32_t>(cell_index(cell_coord(pos[i], 0), cell_coord(pos[i], 1), cell_coord(pos[i], 2)));
-    ++cell_start_[static_cast<size_t>(cell_of_[i]) + 1];
+    const size_t c = cell_index(cell_coord(pos[i], 0), cell_coord(pos[i], 1), cell_coord(pos[i], 2));
+    cell_of_[i] = static_cast<int32_t>(c);
+    ++part.in_cell[c];
   }
-  for (size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
-  const size_t nsmall = cell_start_[ncell];
-  cell_members_.resize(nsmall + 8);
+}
+
+void NeighborList::place_cells() {
+  // Cell c holds cell_members_[cell_start_[c] .. cell_start_[c+1]) in increasing particle
+  // order: the parts' members of c one after the other, in part (so row) order.  Each part's
+  // in_cell becomes where its next member of that cell goes.
+  const size_t ncell = static_cast<size_t>(nc_[0]) * nc_[1] * nc_[2];
+  cell_start_.resize(ncell + 1);
+  size_t at = 0;
+  for (size_t c = 0; c < ncell; ++c) {
+    cell_start_[c] = at;
+    for (Part& q : parts_) {
+      const size_t m = q.in_cell[c];
+      q.in_cell[c] = at;
+      at += m;
+    }
+  }
+  cell_start_[ncell] = at;
   // Padded by a vector's width: the candidate loop loads whole vectors (masked).
-  cell_x_.resize(nsmall + 8);
-  cell_y_.resize(nsmall + 8);
-  cell_z_.resize(nsmall + 8);
-  cell_r_.resize(nsmall + 8);
-  cell_fixed_.resize(nsmall + 8);
-  fill_.assign(cell_start_.begin(), cell_start_.end() - 1);
-  for (size_t i = 0; i < n; ++i) {
+  cell_members_.resize(at + 8);
+  cell_x_.resize(at + 8);
+  cell_y_.resize(at + 8);
+  cell_z_.resize(at + 8);
+  cell_r_.resize(at + 8);
+  cell_fixed_.resize(at + 8);
+  // The old list's row ranges were read by collect_springs; from here on the new list's.
+  offset_.assign(cell_of_.size() + 1, 0);
+}
+
+void NeighborList::bin_rows(const std::vector<Vec3>& pos, const std::vector<double>& radius,
+                            const std::vector<uint8_t>& fixed, size_t r0, size_t r1, Part& part) {
+  // The binned particles with their positions, radii and fixed flags copied alongside, so that
+  // the candidate loop reads contiguous memory.
+  for (size_t i = r0; i < r1; ++i) {
     if (is_large_[i]) continue;
-    const size_t at = fill_[static_cast<size_t>(cell_of_[i])]++;
+    const size_t at = part.in_cell[static_cast<size_t>(cell_of_[i])]++;
     cell_members_[at] = static_cast<int32_t>(i);
     cell_x_[at] = pos[i].x;
     cell_y_[at] = pos[i].y;
@@ -160,11 +192,6 @@ void NeighborList::prepare(const Box& box, const std::vector<Vec3>& pos, const s
     cell_r_[at] = radius[i];
     cell_fixed_[at] = fixed[i];
   }
-
-  for (int k = 0; k < 3; ++k) { nc_[k] = nc[k]; lo_[k] = lo[k]; cl_[k] = cl[k]; }
-  r_small_ = r_small;
-  offset_.assign(n + 1, 0);
-  parts_.resize(static_cast<size_t>(threads));
 }
 
 void NeighborList::fill_rows(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
@@ -174,14 +201,8 @@ void NeighborList::fill_rows(const Box& box, const std::vector<Vec3>& pos, const
   std::vector<int32_t>& jv = part.j;
   std::vector<uint8_t>& iv = part.image;
   const int* nc = nc_;
-  const double* lo = lo_;
   const double* cl = cl_;
   const double r_small = r_small_;
-  auto cell_coord = [&](const Vec3& x, int k) {
-    int c = static_cast<int>(std::floor((x[k] - lo[k]) / cl[k]));
-    return std::min(std::max(c, 0), nc[k] - 1);
-  };
-  auto cell_index = [&](int cx, int cy, int cz) { return (static_cast<size_t>(cz) * nc[1] + cy) * nc[0] + cx; };
   size_t count = 0;
   const double len[3] = {box.length(0), box.length(1), box.length(2)};
   const double half[3] = {0.5 * len[0], 0.5 * len[1], 0.5 * len[2]};
@@ -305,6 +326,7 @@ void NeighborList::join(const std::vector<Vec3>& pos, size_t t) {
     j_.resize(total);
     image_.resize(total);
     history_.resize(total);
+    ref_pos_.resize(pos.size());
   }
   const Part& q = parts_[t];
   std::copy(q.j.begin(), q.j.begin() + static_cast<long>(q.count), j_.begin() + static_cast<long>(q.base));
@@ -315,18 +337,15 @@ void NeighborList::join(const std::vector<Vec3>& pos, size_t t) {
   // Carry the contact history over, pair by pair (a pair stored the other way round has the
   // opposite spring: it is the displacement of the row particle relative to the other).  Each
   // carried pair has its own slot, so the threads share them out.
-#pragma omp for schedule(static)
-  for (size_t c = 0; c < carried_.size(); ++c) {
-    const Carried& cp = carried_[c];
+  for (const Carried& cp : q.carried) {
     bool swapped = false;
     const long slot = find(cp.i, cp.j, &swapped);
     if (slot >= 0) history_[static_cast<size_t>(slot)] = swapped ? -cp.h : cp.h;
   }
+  std::copy(pos.begin() + static_cast<long>(q.begin), pos.begin() + static_cast<long>(q.end),
+            ref_pos_.begin() + static_cast<long>(q.begin));
 #pragma omp single
-  {
-    ref_pos_.assign(pos.begin(), pos.end());
-    ++builds_;
-  }
+  ++builds_;
 }
 
 bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const {

@@ -15,6 +15,7 @@
 #include "box.hpp"
 #include "vec3.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -88,7 +89,6 @@ class NeighborList {
   std::vector<int32_t> large_;
   // reused buffers
   struct Carried { int32_t i, j; Vec3 h; };
-  std::vector<Carried> carried_;
   std::vector<uint8_t> is_large_;
   std::vector<int32_t> cell_of_, cell_members_;
   std::vector<size_t> cell_start_, fill_;
@@ -103,11 +103,22 @@ class NeighborList {
     size_t begin = 0, end = 0, count = 0, base = 0;
     std::vector<int32_t> j;
     std::vector<uint8_t> image;
+    std::vector<Carried> carried;  ///< springs of the old list's rows [begin, end), new numbering
+    std::vector<size_t> in_cell;   ///< members per cell, then where the next one goes (place_cells)
   };
   std::vector<Part> parts_;
-  void prepare(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
-               const std::vector<uint8_t>& fixed, const NeighborListParams& p,
-               const std::vector<int32_t>* old_to_new, int threads);
+  void setup(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
+             const NeighborListParams& p, int threads);
+  void collect_springs(size_t r0, size_t r1, const std::vector<int32_t>* old_to_new, Part& part);
+  void count_cells(const std::vector<Vec3>& pos, size_t r0, size_t r1, Part& part);
+  void place_cells();
+  void bin_rows(const std::vector<Vec3>& pos, const std::vector<double>& radius, const std::vector<uint8_t>& fixed,
+                size_t r0, size_t r1, Part& part);
+  int cell_coord(const Vec3& x, int k) const {
+    const int c = static_cast<int>(std::floor((x[k] - lo_[k]) / cl_[k]));
+    return std::min(std::max(c, 0), nc_[k] - 1);
+  }
+  size_t cell_index(int cx, int cy, int cz) const { return (static_cast<size_t>(cz) * nc_[1] + cy) * nc_[0] + cx; }
   void fill_rows(const Box& box, const std::vector<Vec3>& pos, const std::vector<double>& radius,
                  const std::vector<uint8_t>& fixed, size_t row_begin, size_t row_end, Part& part);
   void join(const std::vector<Vec3>& pos, size_t t);
