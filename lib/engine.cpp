@@ -178,13 +178,15 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
     if (team != nthreads_) throw_short_team();
   }
   if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
-  if (!(p.thread1_speed >= 0)) throw UsageError("thread 1's speed must be >= 0");
+  if (std::isnan(p.thread1_speed)) throw UsageError("thread 1's speed must be a number");
   if (p.thread1_speed > 0) split_rate_[1] = p.thread1_speed;
+  if (p.fill_ahead < 0 || p.fill_ahead > 2) throw UsageError("fill_ahead must be 0, 1 or 2");
   tf_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tt_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tcontacts_.assign(nthreads_, ContactList{});
   tsums_.assign(nthreads_, ThreadSums{});
   tkick_.assign(static_cast<size_t>(nthreads_), ThreadKick{});
+  tacc_.assign(2 * static_cast<size_t>(nthreads_), TileAcc{});
   window_.assign(static_cast<size_t>(nthreads_), {0, 0});
   ttrack_fn_.assign(nthreads_, std::vector<Vec3>(tracked_.size()));
   ttrack_ft_.assign(nthreads_, std::vector<Vec3>(tracked_.size()));
@@ -1191,7 +1193,7 @@ void Engine::slabs_from_reach() {
   size_t most = 0;
   for (size_t q = 0; q < ns; ++q) most = std::max(most, nl_.begin(slab_[q + 1]) - nl_.begin(slab_[q]));
   for (auto& c : tcidx_) c.resize(std::max(c.size(), most + 8));
-  slab_sums_.resize(ns * static_cast<size_t>(p_.tile_steps));
+  slab_sums_.resize(2 * ns * static_cast<size_t>(p_.tile_steps));
   flow_.resize(nthreads_ == 2 ? n_ : 0);
   tlow_.resize(nthreads_ == 2 ? n_ : 0);
   choose_split_range();
@@ -1324,7 +1326,9 @@ double wait_above(const std::atomic<int>& a, int t) {
 void Engine::run_tiled(int64_t n) {
   const bool two = nthreads_ == 2;
   tile_v2_ = tile_d2_ = -1;  // the state may have changed since the last tile (a resume, a test)
-  int levels = 0;
+  for (auto& a : tacc_) a = TileAcc{};
+  int levels = 0, next_levels = 0, par = 0;
+  next_clear_ = false;
   int64_t left = n;
   bool short_team = false;
 #pragma omp parallel num_threads(nthreads_) if (two)
@@ -1336,29 +1340,46 @@ void Engine::run_tiled(int64_t n) {
       short_team = true;
     }
     const int tid = omp_get_thread_num();
+    int64_t ahead = 0;  // positions of this tile the thread did while it waited in the last
     while (!short_team) {
 #pragma omp single
       {
         levels = static_cast<int>(std::min<int64_t>(p_.tile_steps, left));
-        rebuild_due_ = levels > 0 && (late_trip_ || tile_rebuild_due(levels));
+        // A tile cleared at the start of the last one needs no check (its far slabs may have
+        // started); the decisions depend on the state alone, not on what the threads did.
+        rebuild_due_ = levels > 0 && !next_clear_ && (late_trip_ || tile_rebuild_due(levels));
       }
       if (rebuild_due_) rebuild();
 #pragma omp single
       {
         iface_d_.store(0, std::memory_order_relaxed);
         iface_p_.store(0, std::memory_order_relaxed);
-        std::fill(slab_sums_.begin(), slab_sums_.end(), LevelSums{});
+        next_levels = static_cast<int>(std::min<int64_t>(p_.tile_steps, std::max<int64_t>(0, left - levels)));
+        // The next tile is cleared to run on this list if the look-ahead covers both tiles:
+        // then a thread waiting at the boundary in this one may start the next one's far slabs.
+        next_clear_ = two && levels > 0 && next_levels > 0 && !late_trip_ && !tile_rebuild_due(levels + next_levels);
+        const size_t per = (slab_.size() - 1) * static_cast<size_t>(p_.tile_steps);
+        std::fill(slab_sums_.begin() + static_cast<long>((par ^ 1) * per),
+                  slab_sums_.begin() + static_cast<long>((par ^ 1) * per + per), LevelSums{});
       }
       if (levels == 0) break;
+      Fill f;
+      f.ok = next_clear_;
+      f.levels = next_levels;
+      f.par = par ^ 1;
+      f.next = 0;
       const double t0 = omp_get_wtime();
-      const double waited = tid == 0 ? tile_up(levels) : tile_down(levels);
-      tkick_[static_cast<size_t>(tid)].busy = omp_get_wtime() - t0 - waited;
+      const double waited = tid == 0 ? tile_up(levels, par, ahead, f) : tile_down(levels, par, ahead, f);
+      tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].busy += omp_get_wtime() - t0 - waited - f.busy;
+      tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par ^ 1)].busy += f.busy;
       boundary_wait_[tid] += waited;
+      ahead = f.next;
 #pragma omp barrier
 #pragma omp single
       {
-        finish_tile(levels);
+        finish_tile(levels, par);
         left -= levels;
+        par ^= 1;
       }
     }
   }
@@ -1370,32 +1391,33 @@ void Engine::throw_short_team() const {
                    " asked for (OMP_THREAD_LIMIT or OMP_DYNAMIC set?)");
 }
 
-Engine::LevelSums& Engine::slab_sums(size_t q, int t) {
-  return slab_sums_[q * static_cast<size_t>(p_.tile_steps) + static_cast<size_t>(t)];
+Engine::LevelSums& Engine::slab_sums(int par, size_t q, int t) {
+  const size_t ns = slab_.size() - 1;
+  return slab_sums_[(static_cast<size_t>(par) * ns + q) * static_cast<size_t>(p_.tile_steps) + static_cast<size_t>(t)];
 }
 
-void Engine::tile_drift(int tid, size_t q, int t) {
+void Engine::tile_drift(int tid, size_t q, int t, int par) {
   const size_t b = slab_[q], e = slab_[q + 1];
-  slab_sums(q, t).drift_work = kick_drift(b, e);
-  if (nl_.needs_rebuild(x_, b, e)) tkick_[static_cast<size_t>(tid)].moved = true;
+  slab_sums(par, q, t).drift_work = kick_drift(b, e);
+  if (nl_.needs_rebuild(x_, b, e)) tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].moved = true;
   std::fill(f_.data() + b, f_.data() + e, Vec3{});
   std::fill(t_.data() + b, t_.data() + e, Vec3{});
 }
 
-void Engine::tile_pairs(int tid, size_t q, int t) {
+void Engine::tile_pairs(int tid, size_t q, int t, int par) {
   // Forces on the slab above go to flow_, tlow_ if it sums the slab below's pairs apart, else
   // to f_, t_ with the rest.
   ThreadSums sums;
   size_t lo = n_, hi = 0;
   const size_t own1 = below_apart(q + 1) ? slab_[q + 1] : n_;
   pair_rows(tid, slab_[q], slab_[q + 1], 0, own1, false, false, dt_, sums, lo, hi, flow_.data(), tlow_.data());
-  LevelSums& L = slab_sums(q, t);
+  LevelSums& L = slab_sums(par, q, t);
   L.dissipation = sums.dissipation;
   L.loss = sums.loss;
   L.contacts = sums.contacts;
 }
 
-void Engine::tile_kick(int tid, size_t q, int t, bool last) {
+void Engine::tile_kick(int tid, size_t q, int t, bool last, int par) {
   // A particle's force adds its slab's pairs and the slab below's, each in row order.  Thread
   // 0, sweeping up, adds the slab below's first; thread 1, sweeping down, its own slab's.  The
   // slabs where the split may fall (two threads) sum the two apart and add them here, so the
@@ -1403,10 +1425,10 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last) {
   const size_t b = slab_[q], e = slab_[q + 1];
   if (below_apart(q)) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), b, e);
   body_forces(b, e);
-  slab_sums(q, t).final_work = final_kick(b, e);
+  slab_sums(par, q, t).final_work = final_kick(b, e);
   if (!last) return;
   // The next tile's list check needs the fastest particle and the largest displacement.
-  ThreadKick& k = tkick_[static_cast<size_t>(tid)];
+  TileAcc& k = tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)];
   const double* V = &v_[0].x;
   double v2 = 0;
 #pragma omp simd reduction(max : v2)
@@ -1415,70 +1437,115 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last) {
   k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e));
 }
 
-double Engine::tile_up(int levels) {
-  // A wavefront up through slabs [0, top): at position p, for each step t of the tile (the
-  // oldest first), drift slab q = p - t, then the pair forces of slab q - 1 (both slabs its
-  // pairs touch have drifted) and its final kick (the pairs touching it are those of slabs
+double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f) {
+  // While the other thread is not there yet, one position of the next tile at a time, on slabs
+  // this tile is done with (slab p of the next tile needs position p + levels of this one) and
+  // that are this thread's whatever the split (outside split_range()).
+  const int64_t ns = static_cast<int64_t>(slab_.size() - 1);
+  const int64_t limit = tid == 0 ? static_cast<int64_t>(split_lo_) - 2 : ns - 2 - static_cast<int64_t>(split_hi_);
+  const auto can_fill = [&] { return f.ok && p_.fill_ahead > 0 && f.next <= limit && f.next + levels < done; };
+  const auto fill_one = [&] {
+    const double s0 = omp_get_wtime();
+    if (tid == 0) up_position(f.next, f.levels, slab_.size() - 1, f.par, nullptr);
+    else down_position(f.next, f.levels, 0, f.par, nullptr);
+    ++f.next;
+    ++filled_[tid];
+    f.busy += omp_get_wtime() - s0;
+  };
+  if (p_.fill_ahead == 2)
+    while (can_fill()) fill_one();
+  if (a.load(std::memory_order_acquire) > t) return 0;
+  const double t0 = omp_get_wtime(), filled = f.busy;
+  for (int spins = 0; a.load(std::memory_order_acquire) <= t; ++spins) {
+    if (can_fill()) {
+      fill_one();
+      continue;
+    }
+#ifdef GS_AVX512_TRANSPOSE
+    _mm_pause();
+#endif
+    if (spins > 4096) std::this_thread::yield();
+  }
+  return omp_get_wtime() - t0 - (f.busy - filled);  // the wait proper, without the filling
+}
+
+double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait) {
+  // Position p of thread 0's wavefront up through slabs [0, top): for each step t of the tile
+  // (the oldest first), drift slab q = p - t, then the pair forces of slab q - 1 (both slabs
+  // its pairs touch have drifted) and its final kick (the pairs touching it are those of slabs
   // q - 2 and q - 1).  Step t + 1 of slab q starts after that kick of slab q, so each step
   // trails the one before by one slab and levels + 1 slabs are in use at a time.  With two
   // threads slab `top` is thread 1's: its drift is awaited, and its kick awaits these pairs.
-  const size_t ns = slab_.size() - 1, top = tile_split_;
+  const size_t ns = slab_.size() - 1;
   const bool shared = top < ns;
-  const int64_t last = static_cast<int64_t>(top) + levels - 1;
-  double waited = 0;
-  for (int64_t p = 0; p <= last; ++p) {
-    for (int t = 0; t < levels; ++t) {
-      const int64_t q = p - t;
-      if (q < 0) break;
-      if (q > static_cast<int64_t>(top)) continue;
-      if (q < static_cast<int64_t>(top)) tile_drift(0, static_cast<size_t>(q), t);
-      if (q >= 1) {
-        const size_t s = static_cast<size_t>(q - 1);
-        if (!(shared && s + 1 == top)) tile_pairs(0, s, t);  // the edge slab's: done below, earlier
-        tile_kick(0, s, t, t == levels - 1);
-      }
+  for (int t = 0; t < levels; ++t) {
+    const int64_t q = p - t;
+    if (q < 0) break;
+    if (q > static_cast<int64_t>(top)) continue;
+    if (q < static_cast<int64_t>(top)) tile_drift(0, static_cast<size_t>(q), t, par);
+    if (q >= 1) {
+      const size_t s = static_cast<size_t>(q - 1);
+      if (!(shared && s + 1 == top)) tile_pairs(0, s, t, par);  // the edge slab's: done below, earlier
+      tile_kick(0, s, t, t == levels - 1, par);
     }
-    // The top slab's pairs of the next position's first step, at the end of this position (its
-    // slab drifted here): thread 1's kick of its bottom slab then need not wait for them.
-    const int64_t t = p + 1 - static_cast<int64_t>(top);
-    if (shared && t >= 0 && t < levels) {
-      waited += wait_above(iface_d_, static_cast<int>(t));
-      tile_pairs(0, top - 1, static_cast<int>(t));
-      iface_p_.store(static_cast<int>(t) + 1, std::memory_order_release);
+  }
+  // The top slab's pairs of the next position's first step, at the end of this position (its
+  // slab drifted here): thread 1's kick of its bottom slab then need not wait for them.
+  double waited = 0;
+  const int64_t t = p + 1 - static_cast<int64_t>(top);
+  if (shared && t >= 0 && t < levels) {
+    waited += wait->wait(iface_d_, static_cast<int>(t), p);
+    tile_pairs(0, top - 1, static_cast<int>(t), par);
+    iface_p_.store(static_cast<int>(t) + 1, std::memory_order_release);
+  }
+  return waited;
+}
+
+double Engine::down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait) {
+  // Position p of thread 1's wavefront, down through slabs [bottom, ns) so that it meets thread
+  // 0's at their common boundary at the same step: for each step t, drift slab
+  // q = ns - 1 - (p - t) and its pair forces (slab q + 1 drifted before), then the final kick
+  // of slab q + 1 (its pairs are those of slabs q and q + 1).  The kick of the bottom slab
+  // waits for thread 0's pairs onto it.
+  const size_t ns = slab_.size() - 1;
+  double waited = 0;
+  for (int t = 0; t < levels; ++t) {
+    if (p - t < 0) break;
+    const int64_t q = static_cast<int64_t>(ns) - 1 - (p - t);
+    if (q < static_cast<int64_t>(bottom) - 1) continue;
+    if (q >= static_cast<int64_t>(bottom)) {
+      tile_drift(1, static_cast<size_t>(q), t, par);
+      if (q == static_cast<int64_t>(bottom)) iface_d_.store(t + 1, std::memory_order_release);
+      tile_pairs(1, static_cast<size_t>(q), t, par);
+    }
+    if (q + 1 < static_cast<int64_t>(ns)) {
+      const size_t s = static_cast<size_t>(q + 1);
+      if (s == bottom) waited += wait->wait(iface_p_, t, p);
+      tile_kick(1, s, t, t == levels - 1, par);
     }
   }
   return waited;
 }
 
-double Engine::tile_down(int levels) {
-  // Thread 1's wavefront, down through slabs [bottom, ns) so that it meets thread 0's at their
-  // common boundary at the same step: at position p, for each step t, drift slab
-  // q = ns - 1 - (p - t) and its pair forces (slab q + 1 drifted before), then the final kick
-  // of slab q + 1 (its pairs are those of slabs q and q + 1).  The kick of the bottom slab
-  // waits for thread 0's pairs onto it.
-  const size_t ns = slab_.size() - 1, bottom = tile_split_;
-  const int64_t last = static_cast<int64_t>(ns - bottom) + levels - 1;
+double Engine::tile_up(int levels, int par, int64_t start, Fill& f) {
+  const size_t top = tile_split_;
+  const int64_t last = static_cast<int64_t>(top) + levels - 1;
+  WaitAt w{this, 0, levels, &f};
   double waited = 0;
-  for (int64_t p = 0; p <= last; ++p)
-    for (int t = 0; t < levels; ++t) {
-      if (p - t < 0) break;
-      const int64_t q = static_cast<int64_t>(ns) - 1 - (p - t);
-      if (q < static_cast<int64_t>(bottom) - 1) continue;
-      if (q >= static_cast<int64_t>(bottom)) {
-        tile_drift(1, static_cast<size_t>(q), t);
-        if (q == static_cast<int64_t>(bottom)) iface_d_.store(t + 1, std::memory_order_release);
-        tile_pairs(1, static_cast<size_t>(q), t);
-      }
-      if (q + 1 < static_cast<int64_t>(ns)) {
-        const size_t s = static_cast<size_t>(q + 1);
-        if (s == bottom) waited += wait_above(iface_p_, t);
-        tile_kick(1, s, t, t == levels - 1);
-      }
-    }
+  for (int64_t p = start; p <= last; ++p) waited += up_position(p, levels, top, par, &w);
   return waited;
 }
 
-void Engine::finish_tile(int levels) {
+double Engine::tile_down(int levels, int par, int64_t start, Fill& f) {
+  const size_t ns = slab_.size() - 1, bottom = tile_split_;
+  const int64_t last = static_cast<int64_t>(ns - bottom) + levels - 1;
+  WaitAt w{this, 1, levels, &f};
+  double waited = 0;
+  for (int64_t p = start; p <= last; ++p) waited += down_position(p, levels, bottom, par, &w);
+  return waited;
+}
+
+void Engine::finish_tile(int levels, int par) {
   ++tiles_run_;
   // The serial bookkeeping of each step, in step order (the same sequence as finish_step);
   // the slabs' sums added in slab order, so they do not depend on the threads either.
@@ -1486,7 +1553,7 @@ void Engine::finish_tile(int levels) {
   for (int t = 0; t < levels; ++t) {
     LevelSums L;
     for (size_t q = 0; q < ns; ++q) {
-      const LevelSums& a = slab_sums(q, t);
+      const LevelSums& a = slab_sums(par, q, t);
       L.drift_work += a.drift_work;
       L.final_work += a.final_work;
       L.dissipation += a.dissipation;
@@ -1504,23 +1571,27 @@ void Engine::finish_tile(int levels) {
     time_ += dt_;
   }
   tile_v2_ = tile_d2_ = 0;
-  for (auto& k : tkick_) {
-    if (k.moved) { late_trip_ = true; ++late_trips_; k.moved = false; }
-    tile_v2_ = std::max(tile_v2_, k.v2);
-    tile_d2_ = std::max(tile_d2_, k.d2);
-    k.v2 = k.d2 = 0;
+  double busy[2] = {0, 0};
+  for (int k = 0; k < nthreads_; ++k) {
+    TileAcc& a = tacc_[2 * static_cast<size_t>(k) + static_cast<size_t>(par)];
+    if (a.moved) { late_trip_ = true; ++late_trips_; }
+    tile_v2_ = std::max(tile_v2_, a.v2);
+    tile_d2_ = std::max(tile_d2_, a.d2);
+    if (k < 2) busy[k] = a.busy;
+    a = TileAcc{};
   }
   if (nthreads_ == 2 && tile_split_ < slab_.size() - 1 && p_.thread1_speed == 0) {
     // The threads' speeds (estimated cost per busy second), smoothed over tiles, steer the split.
     double c0 = 0, c1 = 0;
     for (size_t q = 0; q < slab_cost_.size(); ++q) (q < tile_split_ ? c0 : c1) += slab_cost_[q];
     for (int k = 0; k < 2; ++k) {
-      const double busy = tkick_[static_cast<size_t>(k)].busy;
-      if (busy <= 0) continue;
-      const double rate = (k == 0 ? c0 : c1) * levels / busy;
+      if (busy[k] <= 0) continue;
+      const double rate = (k == 0 ? c0 : c1) * levels / busy[k];
       split_rate_[k] = split_rate_[k] <= 1 ? rate : 0.7 * split_rate_[k] + 0.3 * rate;
     }
     choose_split();
+  } else if (nthreads_ == 2 && tile_split_ < slab_.size() - 1 && p_.thread1_speed < 0) {
+    tile_split_ = tile_split_ == split_lo_ ? split_hi_ : split_lo_;
   }
 }
 

@@ -36,8 +36,13 @@ struct EngineParams {
   /// 1 or 2 threads without a spring series; results depend on it (it is part of the run).
   int tile_steps = 8;
   /// Two threads in tiles: 0 to split the slabs by the threads' measured speeds; > 0 to fix
-  /// thread 1's speed relative to thread 0's (the results do not depend on the split).
+  /// thread 1's speed relative to thread 0's; < 0 to move the split between the ends of its
+  /// range at every tile (for tests).  The results do not depend on the split.
   double thread1_speed = 0;
+  /// Two threads in tiles: 1 to let a thread that waits at the boundary start the next tile's
+  /// far slabs meanwhile; 2 to start as many of them as allowed at every wait (for tests); 0
+  /// never.  The results do not depend on it.
+  int fill_ahead = 1;
   int64_t sample_interval = 0;   ///< M: steps per spring-series sample (0: no series)
   double overlap_tolerance = 0.05;  ///< largest initial overlap accepted, relative to the smaller radius
 };
@@ -77,6 +82,8 @@ class Engine {
   /// Two threads in tiles: the seconds each thread has waited for the other at their shared
   /// slab boundary (for --timing; 0 with one thread).
   double boundary_wait(int thread) const { return boundary_wait_[thread]; }
+  /// Two threads in tiles: the positions of a next tile each thread did while it waited.
+  size_t filled_positions(int thread) const { return filled_[thread]; }
   /// Time tiles run so far (0 if every step went through the untiled loop).
   size_t tiles_run() const { return tiles_run_; }
   /// Whether the last spatial sort swept x folded at the periodic seam (else z): see sort_spatially().
@@ -198,20 +205,43 @@ class Engine {
   void choose_split();
   bool tile_rebuild_due(int levels);
   void run_tiled(int64_t n);
-  double tile_up(int levels);
-  double tile_down(int levels);
-  void tile_drift(int tid, size_t q, int t);
-  void tile_pairs(int tid, size_t q, int t);
-  void tile_kick(int tid, size_t q, int t, bool last);
-  void finish_tile(int levels);
-  LevelSums& slab_sums(size_t q, int t);
+  /// What a thread may do of the next tile while it waits at the boundary in this one.
+  struct Fill {
+    bool ok = false;      ///< the next tile runs on this list (next_clear_)
+    int levels = 0;       ///< its steps
+    int par = 0;          ///< its parity (slab_sums_, tacc_)
+    int64_t next = 0;     ///< its positions done so far
+    double busy = 0;      ///< seconds spent on them
+  };
+  /// A wait at the boundary that fills with the next tile's positions.
+  struct WaitAt {
+    Engine* e;
+    int tid, levels;
+    Fill* f;
+    double wait(const std::atomic<int>& a, int t, int64_t done) { return e->wait_filling(a, t, tid, done, levels, *f); }
+  };
+  double wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f);
+  double up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait);
+  double down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait);
+  double tile_up(int levels, int par, int64_t start, Fill& f);
+  double tile_down(int levels, int par, int64_t start, Fill& f);
+  void tile_drift(int tid, size_t q, int t, int par);
+  void tile_pairs(int tid, size_t q, int t, int par);
+  void tile_kick(int tid, size_t q, int t, bool last, int par);
+  void finish_tile(int levels, int par);
+  LevelSums& slab_sums(int par, size_t q, int t);
   [[noreturn]] void throw_short_team() const;
   std::vector<size_t> slab_;            ///< slab s holds rows [slab_[s], slab_[s+1])
   std::vector<double> slab_cost_;       ///< estimated cost of each slab (partition_rows' weights)
   size_t tile_split_ = 0;               ///< two threads: thread 1 takes slabs [tile_split_, end)
   double split_rate_[2] = {1, 1};       ///< measured cost per busy second of each thread
   std::vector<int32_t> far_, near_;     ///< scratch of partition_slabs
-  std::vector<LevelSums> slab_sums_;    ///< per slab and step of a tile: its sums
+  std::vector<LevelSums> slab_sums_;    ///< per tile parity, slab and step of a tile: its sums
+  /// Per thread and tile parity (index 2 tid + parity): whether a particle left the skin, the
+  /// largest |v|^2 and squared displacement at the tile's end, seconds of work on the tile.
+  struct alignas(64) TileAcc { bool moved = false; double v2 = 0, d2 = 0, busy = 0; };
+  std::vector<TileAcc> tacc_;
+  bool next_clear_ = false;             ///< the tile after the current one runs without a rebuild
   /// Two threads: slab q sums the pairs of the slab below apart (flow_, tlow_), so that its
   /// sums are the same whichever thread forms those pairs: the slabs the split may be.
   bool below_apart(size_t q) const { return q >= split_lo_ && q <= split_hi_ && q < slab_.size() - 1; }
@@ -225,6 +255,7 @@ class Engine {
   size_t late_trips_ = 0;
   size_t tiles_run_ = 0;
   double boundary_wait_[2] = {0, 0};
+  size_t filled_[2] = {0, 0};
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to
   std::vector<std::vector<Vec3>> ttrack_fn_, ttrack_ft_;
@@ -243,8 +274,6 @@ class Engine {
   struct alignas(64) ThreadKick {
     double drift_work = 0, final_work = 0;
     bool moved = false;
-    double v2 = 0, d2 = 0;  ///< tiles: largest |v|^2 and squared displacement at the tile's end
-    double busy = 0;        ///< tiles: seconds of work (not waiting) in the last tile
   };
   std::vector<ThreadKick> tkick_;       ///< per thread: its kicks' work and whether its particles left the skin
   bool recording_ = false;              ///< the current step records its contacts

@@ -252,6 +252,43 @@ TEST(Tiles, TwoThreadsRecordedStepsLeaveTheTrajectoryUnchanged) {
   EXPECT_EQ(once.frame().contacts.force_normal, often.frame().contacts.force_normal);
 }
 
+// A thread that waits at the boundary may start the next tile's far slabs, when the look-ahead
+// clears the next tile to run on the same list.  Those slabs are done with the current tile and
+// are the thread's whatever the split, so the results are those of waiting idle, to the bit.
+// Mode 2 fills at every wait as far as allowed, whatever the timing, so this test does not
+// depend on which thread happened to wait.
+TEST(Tiles, TwoThreadsStartingTheNextTileWhileWaitingGiveTheSameBits) {
+  Scene s = column(3, 6, 6, 30);  // deeper: slabs outside the split range on both sides
+  const Frame deep = settled(s);
+  std::vector<std::unique_ptr<Engine>> runs;
+  for (int mode : {0, 1, 2, 2}) {
+    EngineParams p = params(2, 8, 0.1);
+    p.fill_ahead = mode;
+    // The last run moves the split between the ends of its range at every tile, so that the
+    // next tile's started slabs must be the thread's under either split.
+    if (runs.size() == 3) p.thread1_speed = -1;
+    runs.push_back(std::make_unique<Engine>(s.st, deep, p));
+  }
+  const size_t b0 = runs[0]->neighbors().builds();
+  for (auto& e : runs) e->run(1000, true);
+  EXPECT_GT(runs[0]->neighbors().builds(), b0 + 2) << "the window should include rebuilds";
+  const auto [lo, hi] = runs[2]->split_range();
+  std::printf("slabs %zu, range %zu-%zu, filled by mode 2: %zu, %zu; by mode 1: %zu, %zu\n",
+              runs[2]->slabs().size() - 1, lo, hi, runs[2]->filled_positions(0), runs[2]->filled_positions(1),
+              runs[1]->filled_positions(0), runs[1]->filled_positions(1));
+  EXPECT_EQ(runs[0]->filled_positions(0) + runs[0]->filled_positions(1), 0u);
+  EXPECT_GT(runs[2]->filled_positions(0), 100u) << "thread 0 should have started next tiles";
+  EXPECT_GT(runs[2]->filled_positions(1), 100u) << "thread 1 should have started next tiles";
+  for (size_t k = 1; k < runs.size(); ++k) {
+    SCOPED_TRACE("fill mode " + std::to_string(k));
+    expect_same_state(*runs[0], *runs[k]);
+    EXPECT_EQ(runs[0]->diagnostics().dissipated, runs[k]->diagnostics().dissipated);
+    EXPECT_EQ(runs[0]->diagnostics().work_external, runs[k]->diagnostics().work_external);
+    EXPECT_EQ(runs[0]->neighbors().builds(), runs[k]->neighbors().builds());
+    EXPECT_EQ(runs[k]->late_rebuilds(), 0u);
+  }
+}
+
 // Two threads against one: the same physics, summed in another order.  The states start
 // 1 ulp apart and the difference grows with the packing's chaos; after 1000 steps it was
 // ~1e-13 in positions.  A pair missing or counted twice for one step would move a sphere by
