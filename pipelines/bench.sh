@@ -32,7 +32,7 @@ ours() {  # ours LABEL THREADS INPUT STEPS [FRAME_INTERVAL]: one frame at the en
   # one thread on core 0, two threads one per core.  The two cores of this machine kind are not
   # equally fast (measured: core 1 ran dem-run 20-25 % slower than core 0), so a run left to
   # the scheduler is compared with LAMMPS on whichever core it lands on.
-  local place=(taskset -c 0)
+  local place=(taskset -c "${CORE:-0}")
   [ "$th" -gt 1 ] && place=(env OMP_PROC_BIND=close OMP_PLACES=cores)
   line=$("${place[@]}" $DR --input "$in" --t-end "$te" --threads "$th" --sample-interval 0 --frame-interval "$fi" --timing -q -o "$out/run.h5" 2>&1 | grep 'timing')
   echo "$label $line" >> "$log"
@@ -55,17 +55,21 @@ theirs() {  # theirs LABEL RANKS
 
 for r in $(seq "$reps"); do
   echo "bench: repetition $r of $reps" >&2
-  # Each comparison next to its reference run: the machine's speed drifts over minutes.
+  # Each comparison next to its reference run, and each ratio formed within a repetition:
+  # the machine's speed drifts over minutes (and each core's on its own).
   [ $have_lmp = 1 ] && theirs lmp1 1
   ours ours1 1 "$out/state.h5" "$steps"
+  ours ours2 2 "$out/state.h5" "$steps"
+  [ $have_lmp = 1 ] && theirs lmp2 2
+  # Core 1 alone: two threads can reach at most core 0 + core 1.
+  CORE=1 ours core1 1 "$out/state.h5" "$steps"
+  ours x4_1 1 "$out/state_x4.h5" $((steps / 4))
+  ours base1 1 "$out/state.h5" "$steps"
+  ours intr1 1 "$out/state_intruders.h5" "$steps"
   # The cost of a frame with contacts, from 50 frames against 1 in the same 500 steps: the
   # difference is ~1 % of a 10 000-step run, below the drift of the machine between two runs.
   ours outA 1 "$out/state.h5" 500
   ours outB 1 "$out/state.h5" 500 0.001
-  ours intr1 1 "$out/state_intruders.h5" "$steps"
-  ours x4_1 1 "$out/state_x4.h5" $((steps / 4))
-  [ $have_lmp = 1 ] && theirs lmp2 2
-  ours ours2 2 "$out/state.h5" "$steps"
 done
 
 # Medians and the table.
@@ -83,16 +87,23 @@ def mad(label, key):
     v = [float(r[key]) for r in rows.get(label, []) if key in r]
     if not v: return float('nan')
     m = st.median(v); return st.median([abs(x - m) for x in v]) / m
-o1, o2, l1, l2 = (med(k, 'particle_steps_per_s') for k in ('ours1', 'ours2', 'lmp1', 'lmp2'))
+def paired(a, b):
+    """The median over repetitions of a's throughput over b's, both from the same repetition."""
+    x = [float(p['particle_steps_per_s']) / float(q['particle_steps_per_s'])
+         for p, q in zip(rows.get(a, []), rows.get(b, []))]
+    return st.median(x) if x else float('nan')
 lines = ['| case | particle-steps/s | MAD | ratio | peak RSS MB | contacts/particle |', '|---|---|---|---|---|---|']
 def row(name, label, ratio=''):
     lines.append(f"| {name} | {med(label, 'particle_steps_per_s'):.3g} | {100*mad(label, 'particle_steps_per_s'):.1f} % | {ratio} | {med(label, 'peak_rss_mb'):.0f} | {med(label, 'contacts_per_particle'):.3f} |")
 row('LAMMPS, 1 rank', 'lmp1')
-row('dem-run, 1 thread', 'ours1', f'{o1 / l1:.2f}x LAMMPS')
+row('dem-run, 1 thread', 'ours1', f'{paired("ours1", "lmp1"):.2f}x LAMMPS')
 row('LAMMPS, 2 ranks', 'lmp2')
-row('dem-run, 2 threads', 'ours2', f'{o2 / l2:.2f}x LAMMPS, {o2 / o1:.2f}x 1 thread')
-i1 = med('intr1', 'particle_steps_per_s'); row('dem-run, 1 thread, three S = 3.2 intruders', 'intr1', f'{i1 / o1:.2f}x without')
-x4 = med('x4_1', 'particle_steps_per_s'); row('dem-run, 1 thread, 4x longer (37,600 moving)', 'x4_1', f'cost/particle-step {o1 / x4:.2f}x base')
+row('dem-run, 2 threads', 'ours2', f'{paired("ours2", "lmp2"):.2f}x LAMMPS, {paired("ours2", "ours1"):.2f}x 1 thread')
+row('dem-run, 1 thread on core 1', 'core1',
+    f'{paired("core1", "ours1"):.2f}x core 0: 2 threads can reach {1 + paired("core1", "ours1"):.2f}x 1 thread')
+row('dem-run, 1 thread (the base of the next two)', 'base1')
+row('dem-run, 1 thread, three S = 3.2 intruders', 'intr1', f'{paired("intr1", "base1"):.2f}x without')
+row('dem-run, 1 thread, 4x longer (37,600 moving)', 'x4_1', f'cost/particle-step {paired("base1", "x4_1"):.2f}x base')
 # Per frame: (50 frames - 1 frame) / 49; at one frame per 0.5 time units (5000 steps of the
 # 1-thread run's step time) that is this share of the run time.
 per_frame = (med('outB', 'loop_s') - med('outA', 'loop_s')) / 49
