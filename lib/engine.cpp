@@ -1073,8 +1073,8 @@ void Engine::accumulate_series() {
 void Engine::run(int64_t n, bool record_last) {
   if (n <= 0) return;
   if (tiled()) {
-    // Tiles of up to p_.tile_steps steps; a recorded last step is one serial step, so that the
-    // contacts are recorded in row order and the results stay those of any thread count.
+    // Tiles of up to p_.tile_steps steps; a recorded last step is one serial step that sums as
+    // the tiles do and records the contacts in row order.
     run_tiled(n - (record_last ? 1 : 0));
     if (record_last) step_slabs_recorded();
     return;
@@ -1228,6 +1228,10 @@ void Engine::choose_split() {
   const size_t ns = slab_.size() - 1;
   tile_split_ = ns;
   if (nthreads_ != 2 || ns < 4) return;
+  if (p_.thread1_speed < 0) {  // tests: the range's ends in turn, tile by tile, rebuilds or not
+    tile_split_ = tiles_run_ % 2 ? split_lo_ : split_hi_;
+    return;
+  }
   double total = 0;
   for (double c : slab_cost_) total += c;
   double below = 0, best = std::numeric_limits<double>::infinity();
@@ -1260,6 +1264,25 @@ void Engine::slab_forces(bool record, double disp_dt) {
   };
   for (size_t q = 0; q < std::min(split_hi_, ns); ++q) slab(q);
   for (size_t q = ns; q-- > split_hi_;) slab(q);
+  if (record && split_hi_ < ns) {
+    // The slabs from split_hi_ up were recorded top first: put their contacts in row order.
+    ContactList& c = tcontacts_[0];
+    std::vector<size_t> at(ns + 1, 0);  // where slab q's contacts start in the recorded list
+    size_t pos = 0;
+    for (size_t q = 0; q < split_hi_; ++q) { at[q] = pos; pos += parts[q].contacts; }
+    for (size_t q = ns; q-- > split_hi_;) { at[q] = pos; pos += parts[q].contacts; }
+    std::vector<size_t> from;
+    from.reserve(c.size());
+    for (size_t q = 0; q < ns; ++q)
+      for (size_t k = 0; k < parts[q].contacts; ++k) from.push_back(at[q] + k);
+    const auto reorder = [&](auto& v) {
+      auto w = v;
+      for (size_t k = 0; k < from.size(); ++k) w[k] = v[from[k]];
+      v.swap(w);
+    };
+    reorder(c.i); reorder(c.j); reorder(c.force_normal); reorder(c.force_tangential);
+    reorder(c.point); reorder(c.branch); reorder(c.spring); reorder(c.overlap);
+  }
   ThreadSums sums;
   for (size_t q = 0; q < ns; ++q) {
     if (below_apart(q)) drain(f_.data(), t_.data(), flow_.data(), tlow_.data(), slab_[q], slab_[q + 1]);
@@ -1590,8 +1613,8 @@ void Engine::finish_tile(int levels, int par) {
       split_rate_[k] = split_rate_[k] <= 1 ? rate : 0.7 * split_rate_[k] + 0.3 * rate;
     }
     choose_split();
-  } else if (nthreads_ == 2 && tile_split_ < slab_.size() - 1 && p_.thread1_speed < 0) {
-    tile_split_ = tile_split_ == split_lo_ ? split_hi_ : split_lo_;
+  } else if (p_.thread1_speed < 0) {
+    choose_split();
   }
 }
 

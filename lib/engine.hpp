@@ -36,8 +36,8 @@ struct EngineParams {
   /// 1 or 2 threads without a spring series; results depend on it (it is part of the run).
   int tile_steps = 8;
   /// Two threads in tiles: 0 to split the slabs by the threads' measured speeds; > 0 to fix
-  /// thread 1's speed relative to thread 0's; < 0 to move the split between the ends of its
-  /// range at every tile (for tests).  The results do not depend on the split.
+  /// thread 1's speed relative to thread 0's; < 0 to put the split at the ends of its range in
+  /// turn, tile by tile (for tests).  The results do not depend on the split.
   double thread1_speed = 0;
   /// Two threads in tiles: 1 to let a thread that waits at the boundary start the next tile's
   /// far slabs meanwhile; 2 to start as many of them as allowed at every wait (for tests); 0
@@ -77,7 +77,8 @@ class Engine {
   /// slabs' estimated costs, so that results do not depend on the threads' speeds).
   std::pair<size_t, size_t> split_range() const { return {split_lo_, split_hi_}; }
   /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
-  /// tile's list check fell short); the list is rebuilt before the next tile.  Expected 0.
+  /// tile's list check fell short); the list is rebuilt before the next tile, or (two threads)
+  /// the one after it if the next was already cleared to run on this list.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
   /// Two threads in tiles: the seconds each thread has waited for the other at their shared
   /// slab boundary (for --timing; 0 with one thread).

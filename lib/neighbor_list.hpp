@@ -91,7 +91,7 @@ class NeighborList {
   struct Carried { int32_t i, j; Vec3 h; };
   std::vector<uint8_t> is_large_;
   std::vector<int32_t> cell_of_, cell_members_;
-  std::vector<size_t> cell_start_, fill_;
+  std::vector<size_t> cell_start_;
   std::vector<double> cell_x_, cell_y_, cell_z_, cell_r_;  ///< binned particles' positions and radii, by cell
   std::vector<uint8_t> cell_fixed_;
   // the grid of the current build

@@ -10,8 +10,11 @@ for t in "$bindir"/test_*; do
   [ -x "$t" ] && [ -f "$t" ] || continue
   case "$t" in *.o|*.d) continue ;; esac
   name=$(basename "$t")
-  "$t" --gtest_brief=1 --gtest_output="xml:$log/$name.xml" > "$log/$name.out" 2>&1
+  # A time limit: a broken wait between the engine's two threads hangs rather than fails
+  # (every unit binary takes well under a minute here).
+  timeout 600 "$t" --gtest_brief=1 --gtest_output="xml:$log/$name.xml" > "$log/$name.out" 2>&1
   rc=$?
+  [ "$rc" -eq 124 ] && echo "$name: timed out after 600 s" >> "$log/$name.out"
   p=$(grep -o 'tests="[0-9]*"' "$log/$name.xml" 2>/dev/null | head -1 | tr -dc 0-9)
   f=$(grep -o 'failures="[0-9]*"' "$log/$name.xml" 2>/dev/null | head -1 | tr -dc 0-9)
   e=$(grep -o 'errors="[0-9]*"' "$log/$name.xml" 2>/dev/null | head -1 | tr -dc 0-9)

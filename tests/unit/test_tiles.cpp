@@ -250,6 +250,12 @@ TEST(Tiles, TwoThreadsRecordedStepsLeaveTheTrajectoryUnchanged) {
   EXPECT_GT(often.tiles_run(), 20u);
   expect_same_state(once, often);
   EXPECT_EQ(once.frame().contacts.force_normal, often.frame().contacts.force_normal);
+  // The contacts are recorded in row order, as one thread records them (the states differ in
+  // the last bits only, so the same pairs touch).
+  Engine one(s.st, start, params(1, 8, 0.5));
+  one.run(200, true);
+  EXPECT_EQ(one.frame().contacts.i, once.frame().contacts.i);
+  EXPECT_EQ(one.frame().contacts.j, once.frame().contacts.j);
 }
 
 // A thread that waits at the boundary may start the next tile's far slabs, when the look-ahead
