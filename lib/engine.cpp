@@ -239,12 +239,27 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   partition_slabs();
 }
 
-void Engine::rebuild() {
+void Engine::rebuild() { rebuild_at(step_); }
+
+void Engine::rebuild_at(int64_t s) {
   // Called by every thread of a team, or outside any parallel region: the neighbour list's
   // rows and the passes over the pairs are split between the threads, the rest done by one.
 #pragma omp single
   {
     for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
+    // The skin test's frame moves with the middle of the velocities (the fixed base's zeros
+    // included): in the chute it halves the largest speed the test sees (3.5 -> 1.9), and so
+    // roughly halves the builds.  It is a pure function of the state, so a resumed run, which
+    // builds at the same step, tests in the same frame.
+    Vec3 lo = n_ ? v_[0] : Vec3{}, hi = lo;
+    for (size_t i = 1; i < n_; ++i) {
+      lo = {std::min(lo.x, v_[i].x), std::min(lo.y, v_[i].y), std::min(lo.z, v_[i].z)};
+      hi = {std::max(hi.x, v_[i].x), std::max(hi.y, v_[i].y), std::max(hi.z, v_[i].z)};
+    }
+    list_u_ = 0.5 * (lo + hi);
+    if (!p_.moving_list_frame || !(std::isfinite(list_u_.x) && std::isfinite(list_u_.y) && std::isfinite(list_u_.z)))
+      list_u_ = Vec3{};
+    list_step_ = s;
     sort_spatially(order_scratch_);
     expand_per_coordinate();
   }
@@ -256,7 +271,7 @@ void Engine::rebuild() {
 #pragma omp single
   {
     late_trip_ = false;
-    tile_d2_ = -1;
+    tile_v2_ = tile_d2_ = -1;  // both are taken in the new build's frame
   }
 }
 
@@ -1087,6 +1102,7 @@ void Engine::run(int64_t n, bool record_last) {
   // rebuild) runs in one thread between them.
   const bool series = !tracked_.empty() && p_.sample_interval > 0;
   bool pending = false;  // a step whose serial part (finish_step) has not run yet
+  const int64_t first = step_;  // step_ advances inside the loop, one step behind the drift
   bool short_team = false;
 #pragma omp parallel num_threads(nthreads_) if (nthreads_ > 1)
   {
@@ -1100,7 +1116,7 @@ void Engine::run(int64_t n, bool record_last) {
     for (int64_t s = 0; s < n && !short_team; ++s) {
       const size_t r0 = row_split_[static_cast<size_t>(tid)], r1 = row_split_[static_cast<size_t>(tid) + 1];
       mine.drift_work = kick_drift(r0, r1);
-      mine.moved = nl_.needs_rebuild(x_, r0, r1);
+      mine.moved = nl_.needs_rebuild(x_, r0, r1, list_shift(first + s + 1));
 #pragma omp barrier
 #pragma omp single
       {
@@ -1115,7 +1131,7 @@ void Engine::run(int64_t n, bool record_last) {
         rebuild_due_ = moved;
         recording_ = record_last && s == n - 1;
       }
-      if (rebuild_due_) rebuild();
+      if (rebuild_due_) rebuild_at(first + s + 1);
       force_pass(tid, recording_, dt_);
       const size_t f0 = row_split_[static_cast<size_t>(tid)], f1 = row_split_[static_cast<size_t>(tid) + 1];
       mine.final_work = final_kick(f0, f1);
@@ -1305,7 +1321,7 @@ void Engine::step_slabs_recorded() {
   // One step in one thread with the contacts recorded: the step of run()'s loop with the
   // forces summed as the tiles sum them.
   work_ext_ += kick_drift(0, n_);
-  if (late_trip_ || nl_.needs_rebuild(x_)) rebuild();
+  if (late_trip_ || nl_.needs_rebuild(x_, list_shift(step_ + 1))) rebuild_at(step_ + 1);
   slab_forces(true, dt_);
   work_ext_ += final_kick(0, n_);
   dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
@@ -1318,13 +1334,13 @@ bool Engine::tile_rebuild_due(int levels) {
   // The list must hold for the whole tile, so the skin test looks ahead: the largest
   // displacement so far plus what the fastest particle could add in `levels` steps at twice
   // its speed (a collision lasts ~50 steps; in a few steps no particle doubles its speed).
-  // The maxima come from the last tile's final kicks, or from a pass here after a rebuild or
-  // at the start of a run.
+  // Both are taken in the skin test's moving frame (list_shift).  The maxima come from the
+  // last tile's final kicks, or from a pass here after a rebuild or at the start of a run.
   if (tile_v2_ < 0) {
     tile_v2_ = 0;
-    for (size_t i = 0; i < n_; ++i) tile_v2_ = std::max(tile_v2_, norm2(v_[i]));
+    for (size_t i = 0; i < n_; ++i) tile_v2_ = std::max(tile_v2_, norm2(v_[i] - list_u_));
   }
-  if (tile_d2_ < 0) tile_d2_ = nl_.max_displacement2(x_, 0, n_);
+  if (tile_d2_ < 0) tile_d2_ = nl_.max_displacement2(x_, 0, n_, list_shift(step_));
   const double span = levels * dt_;
   const double ahead = span * (2 * std::sqrt(tile_v2_) + norm(g_) * span);
   return std::sqrt(tile_d2_) + ahead > 0.5 * nl_.skin();
@@ -1377,6 +1393,8 @@ void Engine::run_tiled(int64_t n) {
       {
         iface_d_.store(0, std::memory_order_relaxed);
         iface_p_.store(0, std::memory_order_relaxed);
+        tile_base_[par] = step_;
+        tile_base_[par ^ 1] = step_ + levels;
         next_levels = static_cast<int>(std::min<int64_t>(p_.tile_steps, std::max<int64_t>(0, left - levels)));
         // The next tile is cleared to run on this list if the look-ahead covers both tiles:
         // then a thread waiting at the boundary in this one may start the next one's far slabs.
@@ -1422,7 +1440,7 @@ Engine::LevelSums& Engine::slab_sums(int par, size_t q, int t) {
 void Engine::tile_drift(int tid, size_t q, int t, int par) {
   const size_t b = slab_[q], e = slab_[q + 1];
   slab_sums(par, q, t).drift_work = kick_drift(b, e);
-  if (nl_.needs_rebuild(x_, b, e)) tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].moved = true;
+  if (nl_.needs_rebuild(x_, b, e, list_shift(tile_base_[par] + t + 1))) tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].moved = true;
   std::fill(f_.data() + b, f_.data() + e, Vec3{});
   std::fill(t_.data() + b, t_.data() + e, Vec3{});
 }
@@ -1453,11 +1471,15 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last, int par) {
   // The next tile's list check needs the fastest particle and the largest displacement.
   TileAcc& k = tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)];
   const double* V = &v_[0].x;
+  const double ux = list_u_.x, uy = list_u_.y, uz = list_u_.z;
   double v2 = 0;
 #pragma omp simd reduction(max : v2)
-  for (size_t i = b; i < e; ++i) v2 = std::max(v2, V[3 * i] * V[3 * i] + V[3 * i + 1] * V[3 * i + 1] + V[3 * i + 2] * V[3 * i + 2]);
+  for (size_t i = b; i < e; ++i) {
+    const double vx = V[3 * i] - ux, vy = V[3 * i + 1] - uy, vz = V[3 * i + 2] - uz;
+    v2 = std::max(v2, vx * vx + vy * vy + vz * vz);
+  }
   k.v2 = std::max(k.v2, v2);
-  k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e));
+  k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e, list_shift(tile_base_[par] + t + 1)));
 }
 
 double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f) {

@@ -43,6 +43,11 @@ struct EngineParams {
   /// far slabs meanwhile; 2 to start as many of them as allowed at every wait (for tests); 0
   /// never.  The results do not depend on it.
   int fill_ahead = 1;
+  /// The list's skin test in a frame moving with the middle of the particles' velocities at
+  /// the last build (any uniform translation leaves pair separations alone; in a chute it
+  /// halves the builds); false: in the lab frame, for comparisons.  Results depend on it
+  /// through the moments of the builds.
+  bool moving_list_frame = true;
   int64_t sample_interval = 0;   ///< M: steps per spring-series sample (0: no series)
   double overlap_tolerance = 0.05;  ///< largest initial overlap accepted, relative to the smaller radius
 };
@@ -258,6 +263,15 @@ class Engine {
   double boundary_wait_[2] = {0, 0};
   size_t filled_[2] = {0, 0};
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
+  /// The list's skin test runs in a frame moving at list_u_ since the build (the middle of the
+  /// particles' velocities then), from positions at step list_step_: see list_shift().
+  Vec3 list_u_{};
+  int64_t list_step_ = 0;
+  /// The frame's displacement for positions at step s: what the skin test discounts.
+  Vec3 list_shift(int64_t s) const { return list_u_ * (static_cast<double>(s - list_step_) * dt_); }
+  /// Builds the list from positions at step s (inside a step's drift they are one ahead).
+  void rebuild_at(int64_t s);
+  int64_t tile_base_[2] = {0, 0};       ///< per tile parity: the step that tile starts from
   std::vector<std::pair<size_t, size_t>> window_;  ///< per thread: foreign rows it wrote to
   std::vector<std::vector<Vec3>> ttrack_fn_, ttrack_ft_;
   std::vector<std::vector<double>> ttrack_nc_;

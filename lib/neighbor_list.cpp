@@ -348,29 +348,35 @@ void NeighborList::join(const std::vector<Vec3>& pos, size_t t) {
   ++builds_;
 }
 
-bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const {
+bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift) const {
   if (ref_pos_.size() != pos.size()) return true;
   const double lim2 = 0.25 * skin_ * skin_;
   const double* X = &pos[0].x;
   const double* R = &ref_pos_[0].x;
+  const double sx = shift.x, sy = shift.y, sz = shift.z;
   // Every particle tested, no early exit: the loop vectorizes and is cheaper than the branch.
-  int moved = 0;
+  // A NaN displacement compares false, so a NaN shift (never made by the engine) would hide
+  // every move: it counts as moved.
+  int moved = !(std::isfinite(sx) && std::isfinite(sy) && std::isfinite(sz));
 #pragma omp simd reduction(| : moved)
   for (size_t i = b; i < e; ++i) {
-    const double dx = X[3 * i] - R[3 * i], dy = X[3 * i + 1] - R[3 * i + 1], dz = X[3 * i + 2] - R[3 * i + 2];
+    const double dx = X[3 * i] - R[3 * i] - sx, dy = X[3 * i + 1] - R[3 * i + 1] - sy, dz = X[3 * i + 2] - R[3 * i + 2] - sz;
     moved |= dx * dx + dy * dy + dz * dz > lim2 ? 1 : 0;
   }
   return moved != 0;
 }
 
-double NeighborList::max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e) const {
+double NeighborList::max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift) const {
   if (ref_pos_.size() != pos.size()) return std::numeric_limits<double>::infinity();
+  if (!(std::isfinite(shift.x) && std::isfinite(shift.y) && std::isfinite(shift.z)))
+    return std::numeric_limits<double>::infinity();
   const double* X = &pos[0].x;
   const double* R = &ref_pos_[0].x;
+  const double sx = shift.x, sy = shift.y, sz = shift.z;
   double m2 = 0;
 #pragma omp simd reduction(max : m2)
   for (size_t i = b; i < e; ++i) {
-    const double dx = X[3 * i] - R[3 * i], dy = X[3 * i + 1] - R[3 * i + 1], dz = X[3 * i + 2] - R[3 * i + 2];
+    const double dx = X[3 * i] - R[3 * i] - sx, dy = X[3 * i + 1] - R[3 * i + 1] - sy, dz = X[3 * i + 2] - R[3 * i + 2] - sz;
     m2 = std::max(m2, dx * dx + dy * dy + dz * dz);
   }
   return m2;

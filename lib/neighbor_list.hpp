@@ -45,14 +45,24 @@ class NeighborList {
   /// The largest radius binned as "small" by the rules of `p` (a quantile and a margin).
   static double small_radius(const std::vector<double>& radius, const NeighborListParams& p);
 
-  /// True once some particle moved more than skin/2 since the last build.
-  bool needs_rebuild(const std::vector<Vec3>& pos) const { return needs_rebuild(pos, 0, pos.size()); }
+  /// True once some particle moved more than skin/2 since the last build, in a frame that has
+  /// moved by `shift` since then.  Any uniform shift is exact: a translation of every
+  /// particle leaves every pair's separation alone, so if each particle is within skin/2 of
+  /// its build position plus `shift`, no pair closed by more than the skin.  A sheared flow's
+  /// particles move far less relative to a frame moving with the middle of its velocities.
+  bool needs_rebuild(const std::vector<Vec3>& pos, const Vec3& shift = {}) const {
+    return needs_rebuild(pos, 0, pos.size(), shift);
+  }
   /// The same test for particles [b, e) only (threads test their own ranges).
-  bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e) const;
-  /// The largest displacement of a particle since the last build (infinite before the first).
-  double max_displacement(const std::vector<Vec3>& pos) const { return std::sqrt(max_displacement2(pos, 0, pos.size())); }
-  /// The largest squared displacement among particles [b, e) (infinite before the first build).
-  double max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e) const;
+  bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift = {}) const;
+  /// The largest displacement of a particle since the last build less `shift` (infinite
+  /// before the first build).
+  double max_displacement(const std::vector<Vec3>& pos, const Vec3& shift = {}) const {
+    return std::sqrt(max_displacement2(pos, 0, pos.size(), shift));
+  }
+  /// The largest squared displacement less `shift` among particles [b, e) (infinite before
+  /// the first build).
+  double max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift = {}) const;
   double skin() const { return skin_; }
 
   size_t rows() const { return offset_.empty() ? 0 : offset_.size() - 1; }

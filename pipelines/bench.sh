@@ -63,7 +63,12 @@ for r in $(seq "$reps"); do
   [ $have_lmp = 1 ] && theirs lmp2 2
   # Core 1 alone: two threads can reach at most core 0 + core 1.
   CORE=1 ours core1 1 "$out/state.h5" "$steps"
+  # The 4x chute against the chute over the same steps: the flow relaxes from the LAMMPS
+  # state (its contacts per particle fall by ~2 % over the first 10 000 steps, and each step gets
+  # cheaper with them), so only the same window of the same flow compares the cost per
+  # particle-step.  The 4x chute is the chute replicated: its contacts per particle are the same.
   ours x4_1 1 "$out/state_x4.h5" $((steps / 4))
+  ours base4 1 "$out/state.h5" $((steps / 4))
   ours base1 1 "$out/state.h5" "$steps"
   ours intr1 1 "$out/state_intruders.h5" "$steps"
   # The cost of a frame with contacts, from 50 frames against 1 in the same 500 steps: the
@@ -92,6 +97,7 @@ def paired(a, b):
     x = [float(p['particle_steps_per_s']) / float(q['particle_steps_per_s'])
          for p, q in zip(rows.get(a, []), rows.get(b, []))]
     return st.median(x) if x else float('nan')
+steps4 = rows['x4_1'][0]['steps'] if 'x4_1' in rows else '?'
 lines = ['| case | particle-steps/s | MAD | ratio | peak RSS MB | contacts/particle |', '|---|---|---|---|---|---|']
 def row(name, label, ratio=''):
     lines.append(f"| {name} | {med(label, 'particle_steps_per_s'):.3g} | {100*mad(label, 'particle_steps_per_s'):.1f} % | {ratio} | {med(label, 'peak_rss_mb'):.0f} | {med(label, 'contacts_per_particle'):.3f} |")
@@ -101,9 +107,10 @@ row('LAMMPS, 2 ranks', 'lmp2')
 row('dem-run, 2 threads', 'ours2', f'{paired("ours2", "lmp2"):.2f}x LAMMPS, {paired("ours2", "ours1"):.2f}x 1 thread')
 row('dem-run, 1 thread on core 1', 'core1',
     f'{paired("core1", "ours1"):.2f}x core 0: 2 threads can reach {1 + paired("core1", "ours1"):.2f}x 1 thread')
-row('dem-run, 1 thread (the base of the next two)', 'base1')
+row('dem-run, 1 thread (the base of the intruders)', 'base1')
 row('dem-run, 1 thread, three S = 3.2 intruders', 'intr1', f'{paired("intr1", "base1"):.2f}x without')
-row('dem-run, 1 thread, 4x longer (37,600 moving)', 'x4_1', f'cost/particle-step {paired("base1", "x4_1"):.2f}x base')
+row(f'dem-run, 1 thread, {steps4} steps (the base of the 4x chute)', 'base4')
+row(f'dem-run, 1 thread, 4x longer (37,600 moving), {steps4} steps', 'x4_1', f'cost/particle-step {paired("base4", "x4_1"):.2f}x base')
 # Per frame: (50 frames - 1 frame) / 49; at one frame per 0.5 time units (5000 steps of the
 # 1-thread run's step time) that is this share of the run time.
 per_frame = (med('outB', 'loop_s') - med('outA', 'loop_s')) / 49

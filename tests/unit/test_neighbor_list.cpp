@@ -6,6 +6,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <set>
 #include <utility>
@@ -131,4 +132,39 @@ TEST(NeighborList, TwoThreadsBuildTheSameListAndCarryTheSameSprings) {
     }
   }
   EXPECT_GT(carried, one.size() / 2) << "most springs should survive a small move";
+}
+
+// The skin test may discount any uniform shift: a translation of every particle moves no pair.
+// Translated by far more than the skin, the gas needs no rebuild in the translated frame (and
+// every listed pair keeps its separation to rounding, with the build's periodic images); one
+// sphere moved a little over skin / 2 further trips it, and the largest displacement is the
+// one sphere's.
+TEST(NeighborList, ATranslationOfEveryParticleNeedsNoRebuildInTheMovingFrame) {
+  Gas g = gas(13, 1500);
+  NeighborListParams p;
+  p.skin = 0.1;
+  NeighborList nl;
+  nl.build(g.box, g.x, g.r, g.fixed, p);
+  const Vec3 shift{0.7, -0.4, 0.2};  // |shift| = 0.83, 17 half-skins; unwrapped, as between builds
+  std::vector<Vec3> y = g.x;
+  for (Vec3& v : y) v = v + shift;
+  EXPECT_TRUE(nl.needs_rebuild(y)) << "premise: in the lab frame every particle left the skin";
+  EXPECT_FALSE(nl.needs_rebuild(y, shift));
+  // Rounding of x + shift - shift: a few ulps of 12.
+  EXPECT_LT(nl.max_displacement(y, shift), 1e-14);
+  size_t pairs = 0;
+  for (size_t i = 0; i < nl.rows(); ++i)
+    for (size_t k = nl.begin(i); k < nl.end(i); ++k, ++pairs) {
+      const size_t j = static_cast<size_t>(nl.j(k));
+      EXPECT_NEAR(norm(y[i] - y[j] + nl.shift(k)), norm(g.x[i] - g.x[j] + nl.shift(k)), 1e-13);
+    }
+  EXPECT_GT(pairs, 2000u);
+  const Vec3 step{0, 0.0306, -0.0408};  // |step| = 0.051, just over skin / 2
+  y[700] = y[700] + step;
+  EXPECT_TRUE(nl.needs_rebuild(y, shift));
+  EXPECT_TRUE(nl.needs_rebuild(y, 600, 701, shift));
+  EXPECT_FALSE(nl.needs_rebuild(y, 0, 700, shift)) << "the test of a range looks at that range only";
+  EXPECT_NEAR(nl.max_displacement(y, shift), norm(step), 1e-13);
+  const Vec3 bad{std::nan(""), 0, 0};
+  EXPECT_TRUE(nl.needs_rebuild(g.x, bad)) << "a NaN frame must not hide every move";
 }

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <memory>
 #include <random>
+#include <set>
+#include <utility>
 
 using namespace gs;
 
@@ -339,4 +341,63 @@ TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
   // As Conservation.EnergyBudgetCloses: sliding is integrated to first order in dt (~2 %).
   EXPECT_LT(residual[1], 0.02);
   EXPECT_NEAR(residual[1], residual[0], 1e-3);
+}
+
+// The list's skin test runs in a frame moving with the middle of the particles' velocities
+// (Engine::rebuild_at), which a uniform translation cannot fool: a bed pushed to slide at
+// 3 d/t over its fixed base still has every touching pair in its list at every recorded step.
+// The contacts the force loop found are compared with all pairs that overlap, by brute force
+// (pairs within 1e-9 of touching are left out: rounding may put them on either side).  One
+// thread and two, in tiles of 8 steps and untiled, and the lab frame's test for comparison,
+// which must build the list clearly more often (measured: 62 against 32 builds in tiles, 48
+// against 28 untiled).
+TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
+  const Scene s = column(3);
+  Frame start = settled();
+  const ParticleTable& pt = s.st.particles;
+  for (size_t i = 0; i < start.velocity.size(); ++i)
+    if (!pt.fixed[i]) start.velocity[i].x += 3;
+  const Box& box = s.st.setup.box;
+  struct Case { int threads, tiles; bool moving; };
+  const Case cases[] = {{1, 8, true}, {1, 8, false}, {1, 1, true}, {1, 1, false}, {2, 8, true}};
+  size_t builds[5];
+  for (size_t c = 0; c < 5; ++c) {
+    const Case& k = cases[c];
+    SCOPED_TRACE(std::to_string(k.threads) + " threads, tiles of " + std::to_string(k.tiles) +
+                 (k.moving ? ", moving frame" : ", lab frame"));
+    EngineParams p = params(k.threads, k.tiles, 0.1);
+    p.moving_list_frame = k.moving;
+    Engine e(s.st, start, p);
+    const size_t b0 = e.neighbors().builds();
+    size_t checked = 0, contacts = 0;
+    for (int n = 0; n < 250; ++n) {
+      e.run(8, true);
+      const Frame f = e.frame();
+      std::set<std::pair<int32_t, int32_t>> found, want;
+      for (size_t q = 0; q < f.contacts.size(); ++q)
+        found.insert({std::min(f.contacts.i[q], f.contacts.j[q]), std::max(f.contacts.i[q], f.contacts.j[q])});
+      for (size_t i = 0; i < f.position.size(); ++i)
+        for (size_t j = i + 1; j < f.position.size(); ++j) {
+          if (pt.fixed[i] && pt.fixed[j]) continue;
+          const double gap = norm(box.minimum_image(f.position[i] - f.position[j])) - pt.radius[i] - pt.radius[j];
+          const auto ij = std::pair{static_cast<int32_t>(i), static_cast<int32_t>(j)};
+          if (std::fabs(gap) < 1e-9) {
+            found.erase(ij);
+            continue;
+          }
+          if (gap < 0) want.insert(ij);
+        }
+      ASSERT_EQ(found, want) << "after " << 8 * (n + 1) << " steps";
+      ++checked;
+      contacts += want.size();
+    }
+    builds[c] = e.neighbors().builds() - b0;
+    std::printf("%d thread(s), tiles of %d, %s frame: %zu list builds in 2000 steps, %.1f contacts per check\n",
+                k.threads, k.tiles, k.moving ? "moving" : "lab", builds[c],
+                static_cast<double>(contacts) / static_cast<double>(checked));
+    EXPECT_GT(contacts, 500 * checked) << "premise: a bed in contact";
+    EXPECT_EQ(e.late_rebuilds(), 0u);
+  }
+  EXPECT_LT(builds[0], 0.7 * builds[1]) << "the moving frame should save builds (tiles)";
+  EXPECT_LT(builds[2], 0.7 * builds[3]) << "the moving frame should save builds (untiled)";
 }
