@@ -74,6 +74,10 @@ class Engine {
   size_t size() const { return n_; }
   Diagnostics diagnostics() const;
   const NeighborList& neighbors() const { return nl_; }
+  /// Whether particles i and j (particle-table rows) are a pair of the neighbour list.
+  bool listed(size_t i, size_t j) const {
+    return nl_.find(inv_perm_[i], inv_perm_[j]) >= 0;
+  }
   /// The row slabs of the time tiles (slab s: rows [slabs()[s], slabs()[s+1]), internal order).
   const std::vector<size_t>& slabs() const { return slab_; }
   /// Two threads in tiles: the first slab of thread 1's share.

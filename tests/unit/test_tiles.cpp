@@ -345,12 +345,15 @@ TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
 
 // The list's skin test runs in a frame moving with the middle of the particles' velocities
 // (Engine::rebuild_at), which a uniform translation cannot fool: a bed pushed to slide at
-// 3 d/t over its fixed base still has every touching pair in its list at every recorded step.
-// The contacts the force loop found are compared with all pairs that overlap, by brute force
-// (pairs within 1e-9 of touching are left out: rounding may put them on either side).  One
-// thread and two, in tiles of 8 steps and untiled, and the lab frame's test for comparison,
-// which must build the list clearly more often (measured: 62 against 32 builds in tiles, 48
-// against 28 untiled).
+// 3 d/t over its fixed base still has every overlapping pair in its list, checked against all
+// pairs by brute force after every three tiles (pairs within 1e-9 of touching are left out:
+// rounding may put them on either side), and every 20th check after a recorded step.  One
+// thread and two, in tiles of 8 steps and untiled; with two threads in tiles, the split at the
+// ends of its range in turn and the next tile started at every wait, so that both tile
+// parities and the positions done ahead are tested.  The lab frame's test, for comparison,
+// must build the list clearly more often (measured: 71 against 34 builds in tiles, 48 against
+// 28 untiled).  With the tiles' skin tests switched off the brute-force check fails after 175
+// steps, so it does see a stale list.
 TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
   const Scene s = column(3);
   Frame start = settled();
@@ -359,43 +362,43 @@ TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
     if (!pt.fixed[i]) start.velocity[i].x += 3;
   const Box& box = s.st.setup.box;
   struct Case { int threads, tiles; bool moving; };
-  const Case cases[] = {{1, 8, true}, {1, 8, false}, {1, 1, true}, {1, 1, false}, {2, 8, true}};
-  size_t builds[5];
-  for (size_t c = 0; c < 5; ++c) {
+  const Case cases[] = {{1, 8, true}, {1, 8, false}, {1, 1, true}, {1, 1, false}, {2, 8, true}, {2, 1, true}};
+  size_t builds[6];
+  for (size_t c = 0; c < 6; ++c) {
     const Case& k = cases[c];
     SCOPED_TRACE(std::to_string(k.threads) + " threads, tiles of " + std::to_string(k.tiles) +
                  (k.moving ? ", moving frame" : ", lab frame"));
     EngineParams p = params(k.threads, k.tiles, 0.1);
     p.moving_list_frame = k.moving;
+    if (k.threads == 2 && k.tiles > 1) {
+      p.thread1_speed = -1;
+      p.fill_ahead = 2;
+    }
     Engine e(s.st, start, p);
     const size_t b0 = e.neighbors().builds();
-    size_t checked = 0, contacts = 0;
-    for (int n = 0; n < 250; ++n) {
-      e.run(8, true);
-      const Frame f = e.frame();
-      std::set<std::pair<int32_t, int32_t>> found, want;
-      for (size_t q = 0; q < f.contacts.size(); ++q)
-        found.insert({std::min(f.contacts.i[q], f.contacts.j[q]), std::max(f.contacts.i[q], f.contacts.j[q])});
-      for (size_t i = 0; i < f.position.size(); ++i)
-        for (size_t j = i + 1; j < f.position.size(); ++j) {
+    size_t checked = 0, touching = 0;
+    for (int n = 0; n < 80; ++n) {
+      e.run(25, n % 20 == 19);  // 25 steps: three tiles and one step, or a recorded step
+      const std::vector<Vec3> x = e.position();
+      size_t missing = 0;
+      for (size_t i = 0; i < x.size(); ++i)
+        for (size_t j = i + 1; j < x.size(); ++j) {
           if (pt.fixed[i] && pt.fixed[j]) continue;
-          const double gap = norm(box.minimum_image(f.position[i] - f.position[j])) - pt.radius[i] - pt.radius[j];
-          const auto ij = std::pair{static_cast<int32_t>(i), static_cast<int32_t>(j)};
-          if (std::fabs(gap) < 1e-9) {
-            found.erase(ij);
-            continue;
-          }
-          if (gap < 0) want.insert(ij);
+          const double gap = norm(box.minimum_image(x[i] - x[j])) - pt.radius[i] - pt.radius[j];
+          if (gap > -1e-9) continue;
+          ++touching;
+          if (!e.listed(i, j)) ++missing;
         }
-      ASSERT_EQ(found, want) << "after " << 8 * (n + 1) << " steps";
+      ASSERT_EQ(missing, 0u) << "touching pairs not in the list after " << 25 * (n + 1) << " steps";
       ++checked;
-      contacts += want.size();
     }
     builds[c] = e.neighbors().builds() - b0;
-    std::printf("%d thread(s), tiles of %d, %s frame: %zu list builds in 2000 steps, %.1f contacts per check\n",
+    std::printf("%d thread(s), tiles of %d, %s frame: %zu list builds in 2000 steps, %.1f touching pairs per check\n",
                 k.threads, k.tiles, k.moving ? "moving" : "lab", builds[c],
-                static_cast<double>(contacts) / static_cast<double>(checked));
-    EXPECT_GT(contacts, 500 * checked) << "premise: a bed in contact";
+                static_cast<double>(touching) / static_cast<double>(checked));
+    EXPECT_GT(touching, 500 * checked) << "premise: a bed in contact";
+    if (k.tiles > 1) EXPECT_GT(e.tiles_run(), 200u);
+    if (k.threads == 2 && k.tiles > 1) EXPECT_GT(e.filled_positions(0) + e.filled_positions(1), 100u);
     EXPECT_EQ(e.late_rebuilds(), 0u);
   }
   EXPECT_LT(builds[0], 0.7 * builds[1]) << "the moving frame should save builds (tiles)";
