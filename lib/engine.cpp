@@ -1440,7 +1440,6 @@ Engine::LevelSums& Engine::slab_sums(int par, size_t q, int t) {
 void Engine::tile_drift(int tid, size_t q, int t, int par) {
   const size_t b = slab_[q], e = slab_[q + 1];
   slab_sums(par, q, t).drift_work = kick_drift(b, e);
-  if (nl_.needs_rebuild(x_, b, e, list_shift(tile_base_[par] + t + 1))) tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].moved = true;
   std::fill(f_.data() + b, f_.data() + e, Vec3{});
   std::fill(t_.data() + b, t_.data() + e, Vec3{});
 }
@@ -1619,11 +1618,17 @@ void Engine::finish_tile(int levels, int par) {
   double busy[2] = {0, 0};
   for (int k = 0; k < nthreads_; ++k) {
     TileAcc& a = tacc_[2 * static_cast<size_t>(k) + static_cast<size_t>(par)];
-    if (a.moved) { late_trip_ = true; ++late_trips_; }
     tile_v2_ = std::max(tile_v2_, a.v2);
     tile_d2_ = std::max(tile_d2_, a.d2);
     if (k < 2) busy[k] = a.busy;
     a = TileAcc{};
+  }
+  // The skin test proper, on the displacements at the tile's end (the look-ahead needs them
+  // anyway): a tile cannot stop halfway, so a test at every step of it could only have
+  // rebuilt at the same moment, before the next tile.
+  if (tile_d2_ > 0.25 * nl_.skin() * nl_.skin()) {
+    late_trip_ = true;
+    ++late_trips_;
   }
   if (nthreads_ == 2 && tile_split_ < slab_.size() - 1 && p_.thread1_speed == 0) {
     // The threads' speeds (estimated cost per busy second), smoothed over tiles, steer the split.

@@ -85,7 +85,7 @@ class Engine {
   /// Two threads in tiles: the first and last slab the split may be (the range follows the
   /// slabs' estimated costs, so that results do not depend on the threads' speeds).
   std::pair<size_t, size_t> split_range() const { return {split_lo_, split_hi_}; }
-  /// Times a particle was found beyond half the skin inside a tile (the look-ahead of the
+  /// Tiles at whose end a particle was found beyond half the skin (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile, or (two threads)
   /// the one after it if the next was already cleared to run on this list.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }
@@ -247,9 +247,9 @@ class Engine {
   double split_rate_[2] = {1, 1};       ///< measured cost per busy second of each thread
   std::vector<int32_t> far_, near_;     ///< scratch of partition_slabs
   std::vector<LevelSums> slab_sums_;    ///< per tile parity, slab and step of a tile: its sums
-  /// Per thread and tile parity (index 2 tid + parity): whether a particle left the skin, the
-  /// largest |v|^2 and squared displacement at the tile's end, seconds of work on the tile.
-  struct alignas(64) TileAcc { bool moved = false; double v2 = 0, d2 = 0, busy = 0; };
+  /// Per thread and tile parity (index 2 tid + parity): the largest |v - U|^2 and squared
+  /// displacement at the tile's end (in the list's moving frame), seconds of work on the tile.
+  struct alignas(64) TileAcc { double v2 = 0, d2 = 0, busy = 0; };
   std::vector<TileAcc> tacc_;
   bool next_clear_ = false;             ///< the tile after the current one runs without a rebuild
   /// Two threads: slab q sums the pairs of the slab below apart (flow_, tlow_), so that its
@@ -261,7 +261,7 @@ class Engine {
   std::vector<Vec3> flow_, tlow_;       ///< force and torque on each particle from the pairs of the slab below
   std::atomic<int> iface_d_{0};         ///< steps of the tile for which thread 1 drifted its bottom slab
   std::atomic<int> iface_p_{0};         ///< steps for which thread 0 summed its pairs onto that slab
-  bool late_trip_ = false;              ///< a particle left the skin inside a tile: rebuild before the next
+  bool late_trip_ = false;              ///< a particle was beyond the skin at a tile's end: rebuild before the next
   size_t late_trips_ = 0;
   size_t tiles_run_ = 0;
   double boundary_wait_[2] = {0, 0};

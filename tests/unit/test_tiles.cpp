@@ -404,3 +404,36 @@ TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
   EXPECT_LT(builds[0], 0.7 * builds[1]) << "the moving frame should save builds (tiles)";
   EXPECT_LT(builds[2], 0.7 * builds[3]) << "the moving frame should save builds (untiled)";
 }
+
+// A tile's look-ahead trusts that no particle doubles its speed within the tile.  In a bed at
+// rest without gravity, a sphere set down at rest overlapping the top sphere by 0.02 is thrown
+// off faster than that (the look-ahead sees nothing coming).  With a skin of 0.02 and tiles of
+// 64 steps it is beyond half the skin at the first tile's end: that counts as a late rebuild,
+// and the next tile starts with a rebuild.
+TEST(Tiles, ASphereThrownBeyondTheSkinWithinATileCountsAsALateRebuild) {
+  Scene s = column(3);
+  s.st.setup.gravity = {0, 0, 0};
+  Frame start = s.f;
+  for (Vec3& v : start.velocity) v = {};
+  size_t top = 0;
+  for (size_t i = 0; i < start.position.size(); ++i)
+    if (start.position[i].z > start.position[top].z) top = i;
+  const double r = 0.45;
+  const Vec3 x = start.position[top] + Vec3{0, 0, s.st.particles.radius[top] + r - 0.02};
+  s.add(r, x, {}, false);
+  start.position.push_back(x);
+  start.velocity.push_back({});
+  start.omega.push_back({});
+  Engine e(s.st, start, params(1, 64, 0.02));
+  const size_t b0 = e.neighbors().builds();
+  e.run(64);
+  ASSERT_EQ(e.tiles_run(), 1u) << "premise: one tile";
+  EXPECT_EQ(e.neighbors().builds(), b0) << "premise: the look-ahead saw nothing coming";
+  const double moved = norm(e.position().back() - x);
+  std::printf("the thrown sphere moved %.4f in the tile\n", moved);
+  ASSERT_GT(moved, 0.011) << "premise: beyond half the skin";
+  EXPECT_EQ(e.late_rebuilds(), 1u);
+  e.run(8);
+  EXPECT_EQ(e.neighbors().builds(), b0 + 1) << "the next tile should start with a rebuild";
+  EXPECT_EQ(e.late_rebuilds(), 1u);
+}
