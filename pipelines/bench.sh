@@ -105,8 +105,14 @@ row('LAMMPS, 1 rank', 'lmp1')
 row('dem-run, 1 thread', 'ours1', f'{paired("ours1", "lmp1"):.2f}x LAMMPS')
 row('LAMMPS, 2 ranks', 'lmp2')
 row('dem-run, 2 threads', 'ours2', f'{paired("ours2", "lmp2"):.2f}x LAMMPS, {paired("ours2", "ours1"):.2f}x 1 thread')
+def share_of_both():
+    """The median over repetitions of the 2-thread run against the two cores' 1-thread runs added."""
+    x = [float(b['particle_steps_per_s']) / (float(a['particle_steps_per_s']) + float(c['particle_steps_per_s']))
+         for a, b, c in zip(rows.get('ours1', []), rows.get('ours2', []), rows.get('core1', []))]
+    return st.median(x) if x else float('nan')
 row('dem-run, 1 thread on core 1', 'core1',
-    f'{paired("core1", "ours1"):.2f}x core 0: 2 threads can reach {1 + paired("core1", "ours1"):.2f}x 1 thread')
+    f'{paired("core1", "ours1"):.2f}x core 0: 2 threads can reach {1 + paired("core1", "ours1"):.2f}x 1 thread; '
+    f'they reached {share_of_both():.2f} of core 0 + core 1')
 row('dem-run, 1 thread (the base of the intruders)', 'base1')
 row('dem-run, 1 thread, three S = 3.2 intruders', 'intr1', f'{paired("intr1", "base1"):.2f}x without')
 row(f'dem-run, 1 thread, {steps4} steps (the base of the 4x chute)', 'base4')
