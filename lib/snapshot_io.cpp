@@ -259,6 +259,28 @@ hsize_t count_contacts(FrameSets& s) {
   return n;
 }
 
+/// The frames a reader may use: count_frames(), less a last frame that a killed writer left
+/// torn (its contacts past the contact arrays, or its time not after the frame before: on
+/// disk as a fill value).  Only the frame being written can be torn; the ones before were
+/// flushed whole.
+size_t complete_frames(FrameSets& s) {
+  size_t n = count_frames(s);
+  if (n == 0) return n;
+  int64_t cs = 0, cc = 0;
+  s.contact_start.read_rows(n - 1, 1, &cs);
+  s.contact_count.read_rows(n - 1, 1, &cc);
+  bool torn = cs < 0 || cc < 0 || static_cast<hsize_t>(cs + cc) > count_contacts(s);
+  double t[2] = {0, 0};
+  if (n >= 2) {
+    s.time.read_rows(n - 2, 2, t);
+    torn = torn || !(t[1] > t[0]);
+  } else {
+    s.time.read_rows(0, 1, t);
+    torn = torn || !std::isfinite(t[0]);
+  }
+  return torn ? n - 1 : n;
+}
+
 // ---------------------------------------------------------------- series datasets
 
 struct SeriesSets {
@@ -380,8 +402,10 @@ class Writer {
       const size_t ns = count_samples(se_);
       std::vector<double> t(ns);
       if (ns) se_.time.read_rows(0, ns, t.data());
-      // Samples are in time order; keep those up to the last kept frame.
-      const size_t keep_s = static_cast<size_t>(std::upper_bound(t.begin(), t.end(), t_last) - t.begin());
+      // Samples are in time order; keep those up to the last kept frame (and none after a
+      // time that does not increase: the debris of a torn write).
+      size_t keep_s = 0;
+      while (keep_s < ns && t[keep_s] <= t_last && (keep_s == 0 || t[keep_s] > t[keep_s - 1])) ++keep_s;
       for (Dataset* d : se_.sampled()) d->set_rows(keep_s);
       samples_ = keep_s;
     }
@@ -403,7 +427,12 @@ class Writer {
     if (c.j.size() != nc || c.force_normal.size() != nc || c.force_tangential.size() != nc || c.point.size() != nc ||
         c.branch.size() != nc || c.spring.size() != nc || c.overlap.size() != nc)
       misuse("contact list arrays differ in length");
-    // Contacts first, per-frame arrays next, time last: a frame is counted only when complete.
+    // Contacts first, the other per-frame arrays next, flushed; then time, flushed: a frame is
+    // counted only when its time is there.  A process killed in between leaves its rows in the
+    // page cache as written, but HDF5 writes its metadata in no set order, so until the first
+    // flush the on-disk extents may be any mix of the old and the new.  Time's extent is not
+    // touched before that flush, so it cannot run ahead of the data (the reader also drops a
+    // last frame that is torn anyway: complete_frames()).
     const hsize_t c0 = contact_end_, c1 = c0 + nc;
     for (Dataset* d : fr_.contacts()) d->set_rows(c1);
     fr_.ci.write_rows(c0, nc, c.i.data());
@@ -416,7 +445,8 @@ class Writer {
     fr_.coverlap.write_rows(c0, nc, c.overlap.data());
 
     const hsize_t k = frames_;
-    for (Dataset* d : fr_.per_frame()) d->set_rows(k + 1);
+    for (Dataset* d : fr_.per_frame())
+      if (d != &fr_.time) d->set_rows(k + 1);
     const int64_t cs = static_cast<int64_t>(c0), cc = static_cast<int64_t>(nc);
     fr_.contact_start.write_rows(k, 1, &cs);
     fr_.contact_count.write_rows(k, 1, &cc);
@@ -441,6 +471,8 @@ class Writer {
       const double v = diag_val(f.diag, q);
       fr_.diag[q].write_rows(k, 1, &v);
     }
+    file_.flush();
+    fr_.time.set_rows(k + 1);
     fr_.time.write_rows(k, 1, &f.time);
     file_.flush();
     frames_ = k + 1;
@@ -454,7 +486,9 @@ class Writer {
     const hsize_t S = s.samples();
     if (S == 0) return;
     const hsize_t s0 = samples_;
-    for (Dataset* d : se_.sampled()) d->set_rows(s0 + S);
+    // As in write_frame: time's rows only after the rest is flushed.
+    for (Dataset* d : se_.sampled())
+      if (d != &se_.time) d->set_rows(s0 + S);
     se_.position.write_rows(s0, S, s.position.data());
     se_.velocity.write_rows(s0, S, s.velocity.data());
     se_.omega.write_rows(s0, S, s.omega.data());
@@ -463,6 +497,8 @@ class Writer {
     se_.force_spring.write_rows(s0, S, s.force_spring.data());
     se_.n_contacts.write_rows(s0, S, s.n_contacts.data());
     se_.bulk_vx.write_rows(s0, S, s.bulk_vx.data());
+    file_.flush();
+    se_.time.set_rows(s0 + S);
     se_.time.write_rows(s0, S, s.time.data());
     file_.flush();
     samples_ = s0 + S;
@@ -521,7 +557,7 @@ class Reader {
     st_ = read_static(file_, label_);
     fr_ = open_frames(file_, st_.particles.size());
     se_ = open_series(file_, st_.particles.size(), tracked_);
-    n_ = count_frames(fr_);
+    n_ = complete_frames(fr_);
     if (n_ > 0) {
       int64_t cs = 0, cc = 0;
       fr_.contact_start.read_rows(n_ - 1, 1, &cs);

@@ -260,6 +260,48 @@ TEST(SnapshotIo, HalfWrittenFrameIsNotCounted) {
   EXPECT_EQ(h5::File::open(path).dataset("frames/contacts/i").rows(), 14u);
 }
 
+// A writer killed with -9 inside write_frame leaves whatever metadata HDF5 had written by then:
+// seen in a tool test, every per-frame dataset (time included) one row longer while the
+// contact arrays kept their old length.  Such a last frame is torn and is not counted, nor
+// one whose time is still the fill value; append() cuts it away and continues.
+TEST(SnapshotIo, ATornLastFrameIsNotCounted) {
+  StaticData st = make_static(12, 0);
+  for (int kind = 0; kind < 2; ++kind) {
+    SCOPED_TRACE(kind == 0 ? "contacts past the end" : "time not written");
+    const std::string path = tmp("torn" + std::to_string(kind) + ".h5");
+    {
+      SnapshotWriter w = SnapshotWriter::create(path, st, test_prov());
+      w.write_frame(make_frame(st, 0, 4));
+      w.write_frame(make_frame(st, 1, 4));
+    }
+    {
+      h5::File raw = h5::File::open(path, true);
+      for (const char* name : {"time", "step", "position", "velocity", "omega", "force", "torque", "has_force",
+                               "rng_state", "momentum", "contact_start", "contact_count", "kinetic", "rotational",
+                               "elastic", "dissipated", "work_external", "gravity_potential", "spring_potential",
+                               "dissipation_power", "flow_height"})
+        raw.dataset(std::string("frames/") + name).set_rows(3);
+      const int64_t cs = 8, cc = kind == 0 ? 6 : 0;
+      raw.dataset("frames/contact_start").write_rows(2, 1, &cs);
+      raw.dataset("frames/contact_count").write_rows(2, 1, &cc);
+      if (kind == 1) {
+        const double t = 0.5;  // the time of frame 1: frame 2's was never written
+        raw.dataset("frames/time").write_rows(2, 1, &t);
+      }
+    }
+    ASSERT_EQ(SnapshotFile::open(path).n_frames(), 2u);
+    const Frame f2 = make_frame(st, 2, 6);
+    {
+      SnapshotWriter w = SnapshotWriter::append(path, 2);
+      w.write_frame(f2);
+    }
+    SnapshotFile f = SnapshotFile::open(path);
+    ASSERT_EQ(f.n_frames(), 3u);
+    expect_same_frame(f2, f.read_frame(2));
+    EXPECT_EQ(h5::File::open(path).dataset("frames/contacts/i").rows(), 14u);
+  }
+}
+
 // Reading frame k of a 100-frame file must touch about one frame's bytes, not the file:
 // the HDF5 log driver records every read.
 namespace {
