@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <mutex>
 
 namespace gs {
@@ -369,6 +370,10 @@ Dataset Group::create_dataset(const std::string& name, hid_t file_type, const st
     if (H5Pset_chunk(dcpl.id(), static_cast<int>(c.size()), c.data()) < 0) fail_write(w, "bad chunk shape");
     if (layout.deflate > 0 && H5Pset_deflate(dcpl.id(), static_cast<unsigned>(layout.deflate)) < 0)
       fail_write(w, "cannot set compression");
+  }
+  if (layout.nan_fill) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (H5Pset_fill_value(dcpl.id(), H5T_NATIVE_DOUBLE, &nan) < 0) fail_write(w, "cannot set the fill value");
   }
   hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
   H5Pset_create_intermediate_group(lcpl, 1);

@@ -94,6 +94,7 @@ struct Layout {
   std::vector<hsize_t> chunk;   ///< empty: contiguous (fixed size)
   bool extendible = false;      ///< dimension 0 unlimited (needs chunk)
   int deflate = 0;              ///< gzip level 0-9 (needs chunk)
+  bool nan_fill = false;        ///< doubles: rows never written read as NaN, not 0
 };
 
 class Dataset : public Object {

@@ -180,7 +180,8 @@ FrameSets create_frames(Group& root, size_t n, int deflate) {
     return g.create_dataset(name, type, dims, h5::Layout{chunk, true, deflate});
   };
   const hsize_t N = n;
-  s.time = ext(fr, "time", H5T_NATIVE_DOUBLE, {kScalarChunk});
+  // A time never written reads as NaN: the mark of a frame torn by a killed writer.
+  s.time = fr.create_dataset("time", H5T_NATIVE_DOUBLE, {0}, h5::Layout{{kScalarChunk}, true, deflate, true});
   s.step = ext(fr, "step", H5T_NATIVE_INT64, {kScalarChunk});
   s.position = ext(fr, "position", H5T_NATIVE_DOUBLE, {1, N, 3});
   s.velocity = ext(fr, "velocity", H5T_NATIVE_DOUBLE, {1, N, 3});
@@ -273,7 +274,7 @@ size_t complete_frames(FrameSets& s) {
   double t[2] = {0, 0};
   if (n >= 2) {
     s.time.read_rows(n - 2, 2, t);
-    torn = torn || !(t[1] > t[0]);
+    torn = torn || !std::isfinite(t[1]) || !(t[1] > t[0]);
   } else {
     s.time.read_rows(0, 1, t);
     torn = torn || !std::isfinite(t[0]);
@@ -303,7 +304,7 @@ SeriesSets create_series(Group& root, const std::vector<int32_t>& tracked, int d
     dims[0] = 0;
     return g.create_dataset(name, H5T_NATIVE_DOUBLE, dims, h5::Layout{chunk, true, deflate});
   };
-  s.time = ext("time", {kSeriesChunk});
+  s.time = g.create_dataset("time", H5T_NATIVE_DOUBLE, {0}, h5::Layout{{kSeriesChunk}, true, deflate, true});
   s.position = ext("position", {kSeriesChunk, T, 3});
   s.velocity = ext("velocity", {kSeriesChunk, T, 3});
   s.omega = ext("omega", {kSeriesChunk, T, 3});
@@ -349,6 +350,25 @@ size_t count_samples(SeriesSets& s) {
   return static_cast<size_t>(n);
 }
 
+/// count_samples() less a torn tail: the samples of the batch being written when the writer
+/// was killed, whose times are not there (NaN, or 0 in files from before the NaN fill) and so
+/// do not increase.  Only the last batch can be torn.
+size_t complete_samples(SeriesSets& s) {
+  size_t n = count_samples(s);
+  double t[2] = {0, 0};
+  while (n > 0) {
+    if (n >= 2) {
+      s.time.read_rows(n - 2, 2, t);
+      if (t[1] > t[0]) break;
+    } else {
+      s.time.read_rows(0, 1, t);
+      if (std::isfinite(t[0])) break;
+    }
+    --n;
+  }
+  return n;
+}
+
 void check_series_sizes(const SpringSeries& s) {
   const size_t S = s.samples(), T = s.tracked.size();
   const size_t m = S * T;
@@ -380,7 +400,7 @@ class Writer {
     se_ = open_series(file_, n_, tracked_);
     if (tracked_ != tracked_rows(st.particles))
       throw InputError(file_.path() + ": /series/tracked does not list the particles on springs");
-    const size_t have = count_frames(fr_);
+    const size_t have = complete_frames(fr_);
     if (keep > have)
       throw InputError(file_.path() + ": cannot keep " + std::to_string(keep) + " frames, the file has " +
                        std::to_string(have) + " complete frames");
@@ -399,7 +419,7 @@ class Writer {
     for (Dataset* d : fr_.per_frame()) d->set_rows(keep);
     for (Dataset* d : fr_.contacts()) d->set_rows(c_end);
     if (se_.valid()) {
-      const size_t ns = count_samples(se_);
+      const size_t ns = complete_samples(se_);
       std::vector<double> t(ns);
       if (ns) se_.time.read_rows(0, ns, t.data());
       // Samples are in time order; keep those up to the last kept frame (and none after a
@@ -566,7 +586,7 @@ class Reader {
         throw InputError(label_ + ": inconsistent sizes: contacts of frame " + std::to_string(n_ - 1) +
                          " lie past the end of /frames/contacts");
     }
-    samples_ = count_samples(se_);
+    samples_ = complete_samples(se_);
     if (file_.has("markers")) {
       Group m = file_.group("markers");
       for (const auto& name : m.attr_names()) markers_[name] = m.attr_double(name);

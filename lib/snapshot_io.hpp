@@ -62,7 +62,9 @@ class SnapshotWriter {
   static SnapshotWriter create(const std::string& path, const StaticData& st, const Provenance& prov,
                                int deflate_level = 0);
   /// Opens an existing stream to append; frames after the first `keep_frames` and series
-  /// samples with time > the last kept frame's time are dropped (resume after a kill).
+  /// samples after the last kept frame's time (or after a time that does not increase: a
+  /// batch torn by a kill) are dropped (resume after a kill).  `keep_frames` may not exceed
+  /// the complete frames (a torn last frame does not count).
   static SnapshotWriter append(const std::string& path, size_t keep_frames);
   SnapshotWriter(SnapshotWriter&&) noexcept;
   SnapshotWriter& operator=(SnapshotWriter&&) noexcept;

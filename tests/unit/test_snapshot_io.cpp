@@ -262,44 +262,67 @@ TEST(SnapshotIo, HalfWrittenFrameIsNotCounted) {
 
 // A writer killed with -9 inside write_frame leaves whatever metadata HDF5 had written by then:
 // seen in a tool test, every per-frame dataset (time included) one row longer while the
-// contact arrays kept their old length.  Such a last frame is torn and is not counted, nor
-// one whose time is still the fill value; append() cuts it away and continues.
+// contact arrays kept their old length.  Such a last frame is torn and is not counted, nor one
+// whose time was never written (it reads as NaN); append() cuts it away and continues.  A
+// single torn frame leaves no frame; a torn series batch (its times never written) is not read
+// and is dropped on append.
 TEST(SnapshotIo, ATornLastFrameIsNotCounted) {
   StaticData st = make_static(12, 0);
-  for (int kind = 0; kind < 2; ++kind) {
-    SCOPED_TRACE(kind == 0 ? "contacts past the end" : "time not written");
+  const char* per_frame[] = {"time", "step", "position", "velocity", "omega", "force", "torque", "has_force",
+                             "rng_state", "momentum", "contact_start", "contact_count", "kinetic", "rotational",
+                             "elastic", "dissipated", "work_external", "gravity_potential", "spring_potential",
+                             "dissipation_power", "flow_height"};
+  for (int kind = 0; kind < 3; ++kind) {
+    SCOPED_TRACE(kind == 0 ? "contacts past the end" : kind == 1 ? "time not written" : "the only frame torn");
     const std::string path = tmp("torn" + std::to_string(kind) + ".h5");
+    const size_t whole = kind == 2 ? 0 : 2;
     {
       SnapshotWriter w = SnapshotWriter::create(path, st, test_prov());
-      w.write_frame(make_frame(st, 0, 4));
-      w.write_frame(make_frame(st, 1, 4));
+      for (size_t k = 0; k < whole; ++k) w.write_frame(make_frame(st, k, 4));
     }
     {
       h5::File raw = h5::File::open(path, true);
-      for (const char* name : {"time", "step", "position", "velocity", "omega", "force", "torque", "has_force",
-                               "rng_state", "momentum", "contact_start", "contact_count", "kinetic", "rotational",
-                               "elastic", "dissipated", "work_external", "gravity_potential", "spring_potential",
-                               "dissipation_power", "flow_height"})
-        raw.dataset(std::string("frames/") + name).set_rows(3);
-      const int64_t cs = 8, cc = kind == 0 ? 6 : 0;
-      raw.dataset("frames/contact_start").write_rows(2, 1, &cs);
-      raw.dataset("frames/contact_count").write_rows(2, 1, &cc);
-      if (kind == 1) {
-        const double t = 0.5;  // the time of frame 1: frame 2's was never written
-        raw.dataset("frames/time").write_rows(2, 1, &t);
+      for (const char* name : per_frame) raw.dataset(std::string("frames/") + name).set_rows(whole + 1);
+      const int64_t cs = 4 * static_cast<int64_t>(whole), cc = kind == 0 ? 6 : 0;
+      raw.dataset("frames/contact_start").write_rows(whole, 1, &cs);
+      raw.dataset("frames/contact_count").write_rows(whole, 1, &cc);
+      if (kind == 0) {
+        const double t = 1.0;  // a time after frame 1's: only the contacts show the tear
+        raw.dataset("frames/time").write_rows(whole, 1, &t);
       }
     }
-    ASSERT_EQ(SnapshotFile::open(path).n_frames(), 2u);
-    const Frame f2 = make_frame(st, 2, 6);
+    ASSERT_EQ(SnapshotFile::open(path).n_frames(), whole);
+    const Frame next = make_frame(st, whole, 6);
     {
-      SnapshotWriter w = SnapshotWriter::append(path, 2);
-      w.write_frame(f2);
+      SnapshotWriter w = SnapshotWriter::append(path, whole);
+      w.write_frame(next);
     }
     SnapshotFile f = SnapshotFile::open(path);
-    ASSERT_EQ(f.n_frames(), 3u);
-    expect_same_frame(f2, f.read_frame(2));
-    EXPECT_EQ(h5::File::open(path).dataset("frames/contacts/i").rows(), 14u);
+    ASSERT_EQ(f.n_frames(), whole + 1);
+    expect_same_frame(next, f.read_frame(whole));
+    EXPECT_EQ(h5::File::open(path).dataset("frames/contacts/i").rows(), 4 * whole + 6);
   }
+}
+
+TEST(SnapshotIo, ATornSeriesBatchIsNotRead) {
+  const std::string path = tmp("torn_series.h5");
+  StaticData st = make_static(12, 2);
+  const SpringSeries s = make_series(st, 5, 0.0, 0.1);  // times 0.1 .. 0.5
+  {
+    SnapshotWriter w = SnapshotWriter::create(path, st, test_prov());
+    w.write_series(s);
+    w.write_frame(make_frame(st, 2, 4));  // t = 1
+  }
+  {
+    h5::File raw = h5::File::open(path, true);
+    for (const char* name : {"time", "position", "velocity", "omega", "force_normal", "force_tangential",
+                             "force_spring", "n_contacts", "bulk_vx"})
+      raw.dataset(std::string("series/") + name).set_rows(8);  // three samples without their times
+  }
+  EXPECT_EQ(SnapshotFile::open(path).read_series().samples(), 5u);
+  { SnapshotWriter w = SnapshotWriter::append(path, 1); }
+  EXPECT_EQ(SnapshotFile::open(path).read_series().samples(), 5u);
+  EXPECT_EQ(h5::File::open(path).dataset("series/time").rows(), 5u);
 }
 
 // Reading frame k of a 100-frame file must touch about one frame's bytes, not the file:
