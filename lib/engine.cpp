@@ -180,7 +180,7 @@ Engine::Engine(const StaticData& st, const Frame& start, const EngineParams& p)
   if (p.tile_steps < 1) throw UsageError("tile steps must be >= 1");
   if (std::isnan(p.thread1_speed)) throw UsageError("thread 1's speed must be a number");
   if (p.thread1_speed > 0) split_rate_[1] = p.thread1_speed;
-  if (p.fill_ahead < 0 || p.fill_ahead > 2) throw UsageError("fill_ahead must be 0, 1 or 2");
+  if (p.fill_ahead < 0 || p.fill_ahead > 3) throw UsageError("fill_ahead must be 0, 1, 2 or 3");
   tf_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tt_.assign(nthreads_, std::vector<Vec3>(nthreads_ > 1 ? n_ : 0));
   tcontacts_.assign(nthreads_, ContactList{});
@@ -1380,6 +1380,7 @@ void Engine::run_tiled(int64_t n) {
     }
     const int tid = omp_get_thread_num();
     int64_t ahead = 0;  // positions of this tile the thread did while it waited in the last
+    int ahead_t = 0;    // and the steps it did of the next
     while (!short_team) {
 #pragma omp single
       {
@@ -1409,12 +1410,15 @@ void Engine::run_tiled(int64_t n) {
       f.levels = next_levels;
       f.par = par ^ 1;
       f.next = 0;
+      f.next_t = 0;
       const double t0 = omp_get_wtime();
-      const double waited = tid == 0 ? tile_up(levels, par, ahead, f) : tile_down(levels, par, ahead, f);
+      const double waited = tid == 0 ? tile_up(levels, par, ahead, ahead_t, f) : tile_down(levels, par, ahead, ahead_t, f);
       tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)].busy += omp_get_wtime() - t0 - waited - f.busy;
       tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par ^ 1)].busy += f.busy;
       boundary_wait_[tid] += waited;
       ahead = f.next;
+      ahead_t = f.next_t;
+      if (ahead_t > 0) ++midway_[tid];
 #pragma omp barrier
 #pragma omp single
       {
@@ -1482,22 +1486,30 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last, int par) {
 }
 
 double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f) {
-  // While the other thread is not there yet, one position of the next tile at a time, on slabs
-  // this tile is done with (slab p of the next tile needs position p + levels of this one) and
-  // that are this thread's whatever the split (outside split_range()).
+  // While the other thread is not there yet, the next tile's positions one step at a time (a
+  // whole position, up to tile_steps slab steps, would keep the other thread waiting in turn
+  // when it arrives early in it), on slabs this tile is done with (slab p of the next tile
+  // needs position p + levels of this one) and that are this thread's whatever the split
+  // (outside split_range()).
   const int64_t ns = static_cast<int64_t>(slab_.size() - 1);
   const int64_t limit = tid == 0 ? static_cast<int64_t>(split_lo_) - 2 : ns - 2 - static_cast<int64_t>(split_hi_);
   const auto can_fill = [&] { return f.ok && p_.fill_ahead > 0 && f.next <= limit && f.next + levels < done; };
   const auto fill_one = [&] {
     const double s0 = omp_get_wtime();
-    if (tid == 0) up_position(f.next, f.levels, slab_.size() - 1, f.par, nullptr);
-    else down_position(f.next, f.levels, 0, f.par, nullptr);
-    ++f.next;
-    ++filled_[tid];
+    const int t = f.next_t;
+    if (tid == 0) up_position(f.next, f.levels, slab_.size() - 1, f.par, nullptr, t, t + 1);
+    else down_position(f.next, f.levels, 0, f.par, nullptr, t, t + 1);
+    // A position p < ns has a slab step for each t <= p (no fill reaches p >= ns).
+    if (++f.next_t > std::min<int64_t>(f.levels - 1, f.next)) {
+      ++f.next;
+      f.next_t = 0;
+      ++filled_[tid];
+    }
     f.busy += omp_get_wtime() - s0;
   };
   if (p_.fill_ahead == 2)
     while (can_fill()) fill_one();
+  if (p_.fill_ahead == 3 && can_fill()) fill_one();
   if (a.load(std::memory_order_acquire) > t) return 0;
   const double t0 = omp_get_wtime(), filled = f.busy;
   for (int spins = 0; a.load(std::memory_order_acquire) <= t; ++spins) {
@@ -1513,7 +1525,7 @@ double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t d
   return omp_get_wtime() - t0 - (f.busy - filled);  // the wait proper, without the filling
 }
 
-double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait) {
+double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait, int t_begin, int t_end) {
   // Position p of thread 0's wavefront up through slabs [0, top): for each step t of the tile
   // (the oldest first), drift slab q = p - t, then the pair forces of slab q - 1 (both slabs
   // its pairs touch have drifted) and its final kick (the pairs touching it are those of slabs
@@ -1522,30 +1534,41 @@ double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* w
   // threads slab `top` is thread 1's: its drift is awaited, and its kick awaits these pairs.
   const size_t ns = slab_.size() - 1;
   const bool shared = top < ns;
-  for (int t = 0; t < levels; ++t) {
+  // The edge slab's pairs of step te (the slab below thread 1's, drifted at step te in this
+  // position) need thread 1's drift of its bottom slab, and thread 1's next position starts
+  // with the kick that needs them.  They are done as soon as both slabs have drifted, if
+  // thread 1 is there, else at the end of the position: so each thread may run up to a
+  // position ahead of the other, not in lock step.  Slab top - 1 receives the pairs of slab
+  // top - 2 first either way, so the sums do not depend on which.  (fill_ahead 2 and 3, for
+  // tests, always wait at the end, and so fill there at every position.)
+  const int64_t te = p + 1 - static_cast<int64_t>(top);
+  bool edge = !(shared && te >= 0 && te < levels);  // nothing to do, or done
+  const auto edge_pairs = [&] {
+    tile_pairs(0, top - 1, static_cast<int>(te), par);
+    iface_p_.store(static_cast<int>(te) + 1, std::memory_order_release);
+    edge = true;
+  };
+  for (int t = t_begin; t < std::min(levels, t_end); ++t) {
     const int64_t q = p - t;
     if (q < 0) break;
     if (q > static_cast<int64_t>(top)) continue;
     if (q < static_cast<int64_t>(top)) tile_drift(0, static_cast<size_t>(q), t, par);
     if (q >= 1) {
       const size_t s = static_cast<size_t>(q - 1);
-      if (!(shared && s + 1 == top)) tile_pairs(0, s, t, par);  // the edge slab's: done below, earlier
+      if (!(shared && s + 1 == top)) tile_pairs(0, s, t, par);  // the edge slab's: done apart
       tile_kick(0, s, t, t == levels - 1, par);
     }
+    if (!edge && t == te && p_.fill_ahead < 2 && iface_d_.load(std::memory_order_acquire) > t) edge_pairs();
   }
-  // The top slab's pairs of the next position's first step, at the end of this position (its
-  // slab drifted here): thread 1's kick of its bottom slab then need not wait for them.
   double waited = 0;
-  const int64_t t = p + 1 - static_cast<int64_t>(top);
-  if (shared && t >= 0 && t < levels) {
-    waited += wait->wait(iface_d_, static_cast<int>(t), p);
-    tile_pairs(0, top - 1, static_cast<int>(t), par);
-    iface_p_.store(static_cast<int>(t) + 1, std::memory_order_release);
+  if (!edge) {
+    waited += wait->wait(iface_d_, static_cast<int>(te), p);
+    edge_pairs();
   }
   return waited;
 }
 
-double Engine::down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait) {
+double Engine::down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait, int t_begin, int t_end) {
   // Position p of thread 1's wavefront, down through slabs [bottom, ns) so that it meets thread
   // 0's at their common boundary at the same step: for each step t, drift slab
   // q = ns - 1 - (p - t) and its pair forces (slab q + 1 drifted before), then the final kick
@@ -1553,7 +1576,7 @@ double Engine::down_position(int64_t p, int levels, size_t bottom, int par, Wait
   // waits for thread 0's pairs onto it.
   const size_t ns = slab_.size() - 1;
   double waited = 0;
-  for (int t = 0; t < levels; ++t) {
+  for (int t = t_begin; t < std::min(levels, t_end); ++t) {
     if (p - t < 0) break;
     const int64_t q = static_cast<int64_t>(ns) - 1 - (p - t);
     if (q < static_cast<int64_t>(bottom) - 1) continue;
@@ -1571,21 +1594,21 @@ double Engine::down_position(int64_t p, int levels, size_t bottom, int par, Wait
   return waited;
 }
 
-double Engine::tile_up(int levels, int par, int64_t start, Fill& f) {
+double Engine::tile_up(int levels, int par, int64_t start, int start_t, Fill& f) {
   const size_t top = tile_split_;
   const int64_t last = static_cast<int64_t>(top) + levels - 1;
   WaitAt w{this, 0, levels, &f};
   double waited = 0;
-  for (int64_t p = start; p <= last; ++p) waited += up_position(p, levels, top, par, &w);
+  for (int64_t p = start; p <= last; ++p) waited += up_position(p, levels, top, par, &w, p == start ? start_t : 0);
   return waited;
 }
 
-double Engine::tile_down(int levels, int par, int64_t start, Fill& f) {
+double Engine::tile_down(int levels, int par, int64_t start, int start_t, Fill& f) {
   const size_t ns = slab_.size() - 1, bottom = tile_split_;
   const int64_t last = static_cast<int64_t>(ns - bottom) + levels - 1;
   WaitAt w{this, 1, levels, &f};
   double waited = 0;
-  for (int64_t p = start; p <= last; ++p) waited += down_position(p, levels, bottom, par, &w);
+  for (int64_t p = start; p <= last; ++p) waited += down_position(p, levels, bottom, par, &w, p == start ? start_t : 0);
   return waited;
 }
 

@@ -40,8 +40,9 @@ struct EngineParams {
   /// turn, tile by tile (for tests).  The results do not depend on the split.
   double thread1_speed = 0;
   /// Two threads in tiles: 1 to let a thread that waits at the boundary start the next tile's
-  /// far slabs meanwhile; 2 to start as many of them as allowed at every wait (for tests); 0
-  /// never.  The results do not depend on it.
+  /// far slabs meanwhile; 2 to start as many of them as allowed at every wait, 3 one step of
+  /// them at every wait, both waiting at every meeting (for tests); 0 never.  The results do
+  /// not depend on it.
   int fill_ahead = 1;
   /// The list's skin test in a frame moving with the middle of the particles' velocities at
   /// the last build (any uniform translation leaves pair separations alone; in a chute it
@@ -94,6 +95,9 @@ class Engine {
   double boundary_wait(int thread) const { return boundary_wait_[thread]; }
   /// Two threads in tiles: the positions of a next tile each thread did while it waited.
   size_t filled_positions(int thread) const { return filled_[thread]; }
+  /// Two threads in tiles: the tiles each thread began part way into a position (it filled
+  /// some of that position's steps in the tile before).
+  size_t tiles_begun_midway(int thread) const { return midway_[thread]; }
   /// Time tiles run so far (0 if every step went through the untiled loop).
   size_t tiles_run() const { return tiles_run_; }
   /// Whether the last spatial sort swept x folded at the periodic seam (else z): see sort_spatially().
@@ -221,6 +225,7 @@ class Engine {
     int levels = 0;       ///< its steps
     int par = 0;          ///< its parity (slab_sums_, tacc_)
     int64_t next = 0;     ///< its positions done so far
+    int next_t = 0;       ///< and the steps done of position `next`
     double busy = 0;      ///< seconds spent on them
   };
   /// A wait at the boundary that fills with the next tile's positions.
@@ -231,10 +236,12 @@ class Engine {
     double wait(const std::atomic<int>& a, int t, int64_t done) { return e->wait_filling(a, t, tid, done, levels, *f); }
   };
   double wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f);
-  double up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait);
-  double down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait);
-  double tile_up(int levels, int par, int64_t start, Fill& f);
-  double tile_down(int levels, int par, int64_t start, Fill& f);
+  /// Steps [t_begin, t_end) of position p (all steps by default).
+  double up_position(int64_t p, int levels, size_t top, int par, WaitAt* wait, int t_begin = 0, int t_end = 1 << 30);
+  double down_position(int64_t p, int levels, size_t bottom, int par, WaitAt* wait, int t_begin = 0, int t_end = 1 << 30);
+  /// A tile's wavefront from position `start`, step `start_t` (what filling did of it before).
+  double tile_up(int levels, int par, int64_t start, int start_t, Fill& f);
+  double tile_down(int levels, int par, int64_t start, int start_t, Fill& f);
   void tile_drift(int tid, size_t q, int t, int par);
   void tile_pairs(int tid, size_t q, int t, int par);
   void tile_kick(int tid, size_t q, int t, bool last, int par);
@@ -266,6 +273,7 @@ class Engine {
   size_t tiles_run_ = 0;
   double boundary_wait_[2] = {0, 0};
   size_t filled_[2] = {0, 0};
+  size_t midway_[2] = {0, 0};
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
   /// The list's skin test runs in a frame moving at list_u_ since the build (the middle of the
   /// particles' velocities then), from positions at step list_step_: see list_shift().

@@ -264,17 +264,18 @@ TEST(Tiles, TwoThreadsRecordedStepsLeaveTheTrajectoryUnchanged) {
 // clears the next tile to run on the same list.  Those slabs are done with the current tile and
 // are the thread's whatever the split, so the results are those of waiting idle, to the bit.
 // Mode 2 fills at every wait as far as allowed, whatever the timing, so this test does not
-// depend on which thread happened to wait.
+// depend on which thread happened to wait; mode 3 fills one step at every wait, so that tiles
+// begin part way into a position the last one started.
 TEST(Tiles, TwoThreadsStartingTheNextTileWhileWaitingGiveTheSameBits) {
   Scene s = column(3, 6, 6, 30);  // deeper: slabs outside the split range on both sides
   const Frame deep = settled(s);
   std::vector<std::unique_ptr<Engine>> runs;
-  for (int mode : {0, 1, 2, 2}) {
+  for (int mode : {0, 1, 2, 2, 3}) {
     EngineParams p = params(2, 8, 0.1);
     p.fill_ahead = mode;
     // The last run moves the split between the ends of its range at every tile, so that the
     // next tile's started slabs must be the thread's under either split.
-    if (runs.size() == 3) p.thread1_speed = -1;
+    if (runs.size() >= 3) p.thread1_speed = -1;
     runs.push_back(std::make_unique<Engine>(s.st, deep, p));
   }
   const size_t b0 = runs[0]->neighbors().builds();
@@ -287,6 +288,11 @@ TEST(Tiles, TwoThreadsStartingTheNextTileWhileWaitingGiveTheSameBits) {
   EXPECT_EQ(runs[0]->filled_positions(0) + runs[0]->filled_positions(1), 0u);
   EXPECT_GT(runs[2]->filled_positions(0), 100u) << "thread 0 should have started next tiles";
   EXPECT_GT(runs[2]->filled_positions(1), 100u) << "thread 1 should have started next tiles";
+  std::printf("mode 3: tiles begun part way into a position: %zu, %zu\n", runs[4]->tiles_begun_midway(0),
+              runs[4]->tiles_begun_midway(1));
+  // Thread 0 may fill only the next tile's positions 0 and 1 here (3 steps, below the split
+  // range's 3 - 2), which its 8 waits of a tile always finish; thread 1 has room to stop midway.
+  EXPECT_GT(runs[4]->tiles_begun_midway(1), 20u) << "thread 1 should have begun tiles part way";
   for (size_t k = 1; k < runs.size(); ++k) {
     SCOPED_TRACE("fill mode " + std::to_string(k));
     expect_same_state(*runs[0], *runs[k]);
