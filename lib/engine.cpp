@@ -247,20 +247,9 @@ void Engine::rebuild_at(int64_t s) {
 #pragma omp single
   {
     for (size_t i = 0; i < n_; ++i) x_[i] = box_.wrap(x_[i]);
-    // The skin test's frame moves with the middle of the velocities (the fixed base's zeros
-    // included): in the chute it halves the largest speed the test sees (3.5 -> 1.9), and so
-    // roughly halves the builds.  It is a pure function of the state, so a resumed run, which
-    // builds at the same step, tests in the same frame.
-    Vec3 lo = n_ ? v_[0] : Vec3{}, hi = lo;
-    for (size_t i = 1; i < n_; ++i) {
-      lo = {std::min(lo.x, v_[i].x), std::min(lo.y, v_[i].y), std::min(lo.z, v_[i].z)};
-      hi = {std::max(hi.x, v_[i].x), std::max(hi.y, v_[i].y), std::max(hi.z, v_[i].z)};
-    }
-    list_u_ = 0.5 * (lo + hi);
-    if (!p_.moving_list_frame || !(std::isfinite(list_u_.x) && std::isfinite(list_u_.y) && std::isfinite(list_u_.z)))
-      list_u_ = Vec3{};
     list_step_ = s;
     sort_spatially(order_scratch_);
+    fit_list_frame();
     expand_per_coordinate();
   }
   nl_.build(box_, x_, radius_, fixed_, p_.neighbor, &order_scratch_);
@@ -283,6 +272,46 @@ void apply_order(std::vector<T>& a, const std::vector<int32_t>& order, std::vect
   a.swap(scratch);
 }
 }  // namespace
+
+void Engine::fit_list_frame() {
+  // The skin test's frame follows the flow's velocity profile: a velocity u + z du/dz, du/dz
+  // the least-squares slope of each velocity component on height (the fixed base's zeros
+  // included), u the middle of what is left, so the largest speed relative to the frame is as
+  // small as that slope allows.  In the chute that speed falls from 3.5 in the lab frame (1.9
+  // relative to a uniform frame) to ~1.0, for a shear of ~0.09 that costs the skin only
+  // |du/dz| tau (2 r_max + skin) (NeighborList::needs_rebuild).  It is a pure function of the
+  // state, summed in the sorted order, so a resumed run, which builds at the same step from
+  // the same state, tests in the same frame.
+  list_u_ = list_g_ = Vec3{};
+  if (!p_.moving_list_frame || n_ == 0) return;
+  if (p_.sheared_list_frame && !box_.periodic[2] && n_ > 1) {
+    double zm = 0;
+    Vec3 vm{};
+    for (size_t i = 0; i < n_; ++i) {
+      zm += x_[i].z;
+      vm = vm + v_[i];
+    }
+    zm /= static_cast<double>(n_);
+    vm = vm / static_cast<double>(n_);
+    double szz = 0;
+    Vec3 szv{};
+    for (size_t i = 0; i < n_; ++i) {
+      const double dz = x_[i].z - zm;
+      szz += dz * dz;
+      szv = szv + dz * (v_[i] - vm);
+    }
+    if (szz > 0) list_g_ = szv / szz;
+  }
+  Vec3 lo = v_[0] - x_[0].z * list_g_, hi = lo;
+  for (size_t i = 1; i < n_; ++i) {
+    const Vec3 r = v_[i] - x_[i].z * list_g_;
+    lo = {std::min(lo.x, r.x), std::min(lo.y, r.y), std::min(lo.z, r.z)};
+    hi = {std::max(hi.x, r.x), std::max(hi.y, r.y), std::max(hi.z, r.z)};
+  }
+  list_u_ = 0.5 * (lo + hi);
+  const auto finite = [](const Vec3& a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); };
+  if (!finite(list_u_) || !finite(list_g_)) list_u_ = list_g_ = Vec3{};
+}
 
 void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
   // Key: the particle's cell on a grid of about one bulk diameter, the sweep coordinate
@@ -1116,7 +1145,7 @@ void Engine::run(int64_t n, bool record_last) {
     for (int64_t s = 0; s < n && !short_team; ++s) {
       const size_t r0 = row_split_[static_cast<size_t>(tid)], r1 = row_split_[static_cast<size_t>(tid) + 1];
       mine.drift_work = kick_drift(r0, r1);
-      mine.moved = nl_.needs_rebuild(x_, r0, r1, list_shift(first + s + 1));
+      mine.moved = nl_.needs_rebuild(x_, r0, r1, list_frame(first + s + 1));
 #pragma omp barrier
 #pragma omp single
       {
@@ -1321,7 +1350,7 @@ void Engine::step_slabs_recorded() {
   // One step in one thread with the contacts recorded: the step of run()'s loop with the
   // forces summed as the tiles sum them.
   work_ext_ += kick_drift(0, n_);
-  if (late_trip_ || nl_.needs_rebuild(x_, list_shift(step_ + 1))) rebuild_at(step_ + 1);
+  if (late_trip_ || nl_.needs_rebuild(x_, list_frame(step_ + 1))) rebuild_at(step_ + 1);
   slab_forces(true, dt_);
   work_ext_ += final_kick(0, n_);
   dissipated_ += 0.5 * dt_ * (prev_dissipation_power_ + last_dissipation_power_);
@@ -1334,16 +1363,13 @@ bool Engine::tile_rebuild_due(int levels) {
   // The list must hold for the whole tile, so the skin test looks ahead: the largest
   // displacement so far plus what the fastest particle could add in `levels` steps at twice
   // its speed (a collision lasts ~50 steps; in a few steps no particle doubles its speed).
-  // Both are taken in the skin test's moving frame (list_shift).  The maxima come from the
+  // Both are taken in the skin test's moving frame (list_frame).  The maxima come from the
   // last tile's final kicks, or from a pass here after a rebuild or at the start of a run.
-  if (tile_v2_ < 0) {
-    tile_v2_ = 0;
-    for (size_t i = 0; i < n_; ++i) tile_v2_ = std::max(tile_v2_, norm2(v_[i] - list_u_));
-  }
-  if (tile_d2_ < 0) tile_d2_ = nl_.max_displacement2(x_, 0, n_, list_shift(step_));
+  if (tile_v2_ < 0) tile_v2_ = max_frame_speed2(0, n_);
+  if (tile_d2_ < 0) tile_d2_ = nl_.max_displacement2(x_, 0, n_, list_frame(step_));
   const double span = levels * dt_;
   const double ahead = span * (2 * std::sqrt(tile_v2_) + norm(g_) * span);
-  return std::sqrt(tile_d2_) + ahead > 0.5 * nl_.skin();
+  return !(std::sqrt(tile_d2_) + ahead < nl_.skin_limit(list_frame(step_ + levels)));
 }
 
 namespace {
@@ -1473,16 +1499,24 @@ void Engine::tile_kick(int tid, size_t q, int t, bool last, int par) {
   if (!last) return;
   // The next tile's list check needs the fastest particle and the largest displacement.
   TileAcc& k = tacc_[2 * static_cast<size_t>(tid) + static_cast<size_t>(par)];
+  k.v2 = std::max(k.v2, max_frame_speed2(b, e));
+  k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e, list_frame(tile_base_[par] + t + 1)));
+}
+
+double Engine::max_frame_speed2(size_t b, size_t e) const {
+  // Relative to the skin test's frame, whose velocity at a particle is u + z0 du/dz, z0 its
+  // height at the build.
   const double* V = &v_[0].x;
-  const double ux = list_u_.x, uy = list_u_.y, uz = list_u_.z;
+  const double* R = &nl_.reference_positions()[0].x;
+  const double ux = list_u_.x, uy = list_u_.y, uz = list_u_.z, gx = list_g_.x, gy = list_g_.y, gz = list_g_.z;
   double v2 = 0;
 #pragma omp simd reduction(max : v2)
   for (size_t i = b; i < e; ++i) {
-    const double vx = V[3 * i] - ux, vy = V[3 * i + 1] - uy, vz = V[3 * i + 2] - uz;
+    const double z0 = R[3 * i + 2];
+    const double vx = V[3 * i] - ux - gx * z0, vy = V[3 * i + 1] - uy - gy * z0, vz = V[3 * i + 2] - uz - gz * z0;
     v2 = std::max(v2, vx * vx + vy * vy + vz * vz);
   }
-  k.v2 = std::max(k.v2, v2);
-  k.d2 = std::max(k.d2, nl_.max_displacement2(x_, b, e, list_shift(tile_base_[par] + t + 1)));
+  return v2;
 }
 
 double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t done, int levels, Fill& f) {
@@ -1649,7 +1683,8 @@ void Engine::finish_tile(int levels, int par) {
   // The skin test proper, on the displacements at the tile's end (the look-ahead needs them
   // anyway): a tile cannot stop halfway, so a test at every step of it could only have
   // rebuilt at the same moment, before the next tile.
-  if (tile_d2_ > 0.25 * nl_.skin() * nl_.skin()) {
+  const double lim = nl_.skin_limit(list_frame(step_));
+  if (!(lim > 0 && tile_d2_ <= lim * lim)) {
     late_trip_ = true;
     ++late_trips_;
   }

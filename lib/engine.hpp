@@ -49,6 +49,10 @@ struct EngineParams {
   /// halves the builds); false: in the lab frame, for comparisons.  Results depend on it
   /// through the moments of the builds.
   bool moving_list_frame = true;
+  /// With moving_list_frame: the frame's velocity also varies linearly with height, fitted to
+  /// the flow's profile at each build (a chute's shear); false: a uniform velocity only.
+  /// Results depend on it through the moments of the builds.
+  bool sheared_list_frame = true;
   int64_t sample_interval = 0;   ///< M: steps per spring-series sample (0: no series)
   double overlap_tolerance = 0.05;  ///< largest initial overlap accepted, relative to the smaller radius
 };
@@ -275,12 +279,18 @@ class Engine {
   size_t filled_[2] = {0, 0};
   size_t midway_[2] = {0, 0};
   double tile_v2_ = -1, tile_d2_ = -1;  ///< maxima at the end of the last tile (-1: unknown)
-  /// The list's skin test runs in a frame moving at list_u_ since the build (the middle of the
-  /// particles' velocities then), from positions at step list_step_: see list_shift().
-  Vec3 list_u_{};
+  /// The list's skin test runs in a frame whose velocity is list_u_ + z list_g_ since the
+  /// build (fit_list_frame), from positions at step list_step_: see list_frame().
+  Vec3 list_u_{}, list_g_{};
   int64_t list_step_ = 0;
-  /// The frame's displacement for positions at step s: what the skin test discounts.
-  Vec3 list_shift(int64_t s) const { return list_u_ * (static_cast<double>(s - list_step_) * dt_); }
+  /// The frame for positions at step s: what the skin test discounts.
+  ListFrame list_frame(int64_t s) const {
+    const double tau = static_cast<double>(s - list_step_) * dt_;
+    return {list_u_ * tau, list_g_ * tau};
+  }
+  void fit_list_frame();
+  /// The largest squared speed of particles [b, e) relative to the skin test's frame.
+  double max_frame_speed2(size_t b, size_t e) const;
   /// Builds the list from positions at step s (inside a step's drift they are one ahead).
   void rebuild_at(int64_t s);
   int64_t tile_base_[2] = {0, 0};       ///< per tile parity: the step that tile starts from

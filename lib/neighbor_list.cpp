@@ -103,6 +103,8 @@ void NeighborList::setup(const Box& box, const std::vector<Vec3>& pos, const std
     }
   is_large_.assign(n, 0);
   for (int32_t i : large_) is_large_[i] = 1;
+  r_max_ = r_max;
+  z_periodic_ = box.periodic[2];
 
   cell_ = std::max(2 * r_small + skin_, 1e-12);
   double zmin = box.lo.z, zmax = box.hi.z;
@@ -348,35 +350,51 @@ void NeighborList::join(const std::vector<Vec3>& pos, size_t t) {
   ++builds_;
 }
 
-bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift) const {
+namespace {
+bool finite(const ListFrame& f) {
+  return std::isfinite(f.shift.x) && std::isfinite(f.shift.y) && std::isfinite(f.shift.z) &&
+         std::isfinite(f.shear.x) && std::isfinite(f.shear.y) && std::isfinite(f.shear.z);
+}
+}  // namespace
+
+double NeighborList::skin_limit(const ListFrame& f) const {
+  const double g = norm(f.shear);
+  if (!finite(f) || (g > 0 && z_periodic_)) return -std::numeric_limits<double>::infinity();
+  return 0.5 * (skin_ - g * (2 * r_max_ + skin_));
+}
+
+bool NeighborList::needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const ListFrame& f) const {
   if (ref_pos_.size() != pos.size()) return true;
-  const double lim2 = 0.25 * skin_ * skin_;
+  // A NaN frame (never made by the engine) would hide every move: its limit is -infinity.
+  const double lim = skin_limit(f);
+  if (!(lim > 0)) return true;
+  const double lim2 = lim * lim;
   const double* X = &pos[0].x;
   const double* R = &ref_pos_[0].x;
-  const double sx = shift.x, sy = shift.y, sz = shift.z;
+  const double sx = f.shift.x, sy = f.shift.y, sz = f.shift.z, gx = f.shear.x, gy = f.shear.y, gz = f.shear.z;
   // Every particle tested, no early exit: the loop vectorizes and is cheaper than the branch.
-  // A NaN displacement compares false, so a NaN shift (never made by the engine) would hide
-  // every move: it counts as moved.
-  int moved = !(std::isfinite(sx) && std::isfinite(sy) && std::isfinite(sz));
+  int moved = 0;
 #pragma omp simd reduction(| : moved)
   for (size_t i = b; i < e; ++i) {
-    const double dx = X[3 * i] - R[3 * i] - sx, dy = X[3 * i + 1] - R[3 * i + 1] - sy, dz = X[3 * i + 2] - R[3 * i + 2] - sz;
+    const double z0 = R[3 * i + 2];
+    const double dx = X[3 * i] - R[3 * i] - sx - gx * z0, dy = X[3 * i + 1] - R[3 * i + 1] - sy - gy * z0,
+                 dz = X[3 * i + 2] - z0 - sz - gz * z0;
     moved |= dx * dx + dy * dy + dz * dz > lim2 ? 1 : 0;
   }
   return moved != 0;
 }
 
-double NeighborList::max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift) const {
-  if (ref_pos_.size() != pos.size()) return std::numeric_limits<double>::infinity();
-  if (!(std::isfinite(shift.x) && std::isfinite(shift.y) && std::isfinite(shift.z)))
-    return std::numeric_limits<double>::infinity();
+double NeighborList::max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const ListFrame& f) const {
+  if (ref_pos_.size() != pos.size() || !finite(f)) return std::numeric_limits<double>::infinity();
   const double* X = &pos[0].x;
   const double* R = &ref_pos_[0].x;
-  const double sx = shift.x, sy = shift.y, sz = shift.z;
+  const double sx = f.shift.x, sy = f.shift.y, sz = f.shift.z, gx = f.shear.x, gy = f.shear.y, gz = f.shear.z;
   double m2 = 0;
 #pragma omp simd reduction(max : m2)
   for (size_t i = b; i < e; ++i) {
-    const double dx = X[3 * i] - R[3 * i] - sx, dy = X[3 * i + 1] - R[3 * i + 1] - sy, dz = X[3 * i + 2] - R[3 * i + 2] - sz;
+    const double z0 = R[3 * i + 2];
+    const double dx = X[3 * i] - R[3 * i] - sx - gx * z0, dy = X[3 * i + 1] - R[3 * i + 1] - sy - gy * z0,
+                 dz = X[3 * i + 2] - z0 - sz - gz * z0;
     m2 = std::max(m2, dx * dx + dy * dy + dz * dz);
   }
   return m2;

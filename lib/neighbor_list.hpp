@@ -31,6 +31,18 @@ struct NeighborListParams {
   double small_radius = 0;
 };
 
+/// The frame a skin test runs in, by a time tau after the build: it has carried a particle
+/// built at height z0 by shift + z0 * shear.  shift = u tau and shear = (du/dz) tau for a
+/// frame whose velocity u + z du/dz varies linearly with height, as a sheared flow's nearly
+/// does; shear = 0 is a uniform translation.
+struct ListFrame {
+  Vec3 shift{};
+  Vec3 shear{};
+  ListFrame() = default;
+  ListFrame(const Vec3& s) : shift(s) {}  // NOLINT(google-explicit-constructor): a uniform frame
+  ListFrame(const Vec3& s, const Vec3& g) : shift(s), shear(g) {}
+};
+
 class NeighborList {
  public:
   /// Builds the list; history of pairs present before is carried over, others start at zero.
@@ -45,25 +57,34 @@ class NeighborList {
   /// The largest radius binned as "small" by the rules of `p` (a quantile and a margin).
   static double small_radius(const std::vector<double>& radius, const NeighborListParams& p);
 
-  /// True once some particle moved more than skin/2 since the last build, in a frame that has
-  /// moved by `shift` since then.  Any uniform shift is exact: a translation of every
-  /// particle leaves every pair's separation alone, so if each particle is within skin/2 of
-  /// its build position plus `shift`, no pair closed by more than the skin.  A sheared flow's
-  /// particles move far less relative to a frame moving with the middle of its velocities.
-  bool needs_rebuild(const std::vector<Vec3>& pos, const Vec3& shift = {}) const {
-    return needs_rebuild(pos, 0, pos.size(), shift);
+  /// True once some particle moved further than skin_limit(frame) from where `frame` carried
+  /// it since the last build.  This is exact for any such frame.  A pair left out of the list
+  /// was s0 >= r_i + r_j + skin apart at the build; the frame moves its two particles apart by
+  /// at most |shear| |dz0| <= |shear| s0 (z is not periodic), and each particle moved e_i from
+  /// where the frame took it, so the pair is now at least s0 (1 - |shear|) - e_i - e_j >
+  /// r_i + r_j apart while e_i + e_j < skin - |shear| (2 r_max + skin).  A uniform shift
+  /// (shear 0) leaves the whole skin: a translation moves no pair.  A sheared flow's particles
+  /// move far less relative to a frame that follows its velocity profile.
+  bool needs_rebuild(const std::vector<Vec3>& pos, const ListFrame& frame = {}) const {
+    return needs_rebuild(pos, 0, pos.size(), frame);
   }
   /// The same test for particles [b, e) only (threads test their own ranges).
-  bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift = {}) const;
-  /// The largest displacement of a particle since the last build less `shift` (infinite
-  /// before the first build).
-  double max_displacement(const std::vector<Vec3>& pos, const Vec3& shift = {}) const {
-    return std::sqrt(max_displacement2(pos, 0, pos.size(), shift));
+  bool needs_rebuild(const std::vector<Vec3>& pos, size_t b, size_t e, const ListFrame& frame = {}) const;
+  /// The largest displacement of a particle since the last build from where `frame` carried it
+  /// (infinite before the first build or for a frame that is not finite).
+  double max_displacement(const std::vector<Vec3>& pos, const ListFrame& frame = {}) const {
+    return std::sqrt(max_displacement2(pos, 0, pos.size(), frame));
   }
-  /// The largest squared displacement less `shift` among particles [b, e) (infinite before
-  /// the first build).
-  double max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const Vec3& shift = {}) const;
+  /// The largest such squared displacement among particles [b, e).
+  double max_displacement2(const std::vector<Vec3>& pos, size_t b, size_t e, const ListFrame& frame = {}) const;
+  /// The displacement each particle may have from where `frame` carried it before the list can
+  /// miss a contact: (skin - |shear| (2 r_max + skin)) / 2, with r_max the largest radius at
+  /// the build; -infinity for a sheared frame in a box periodic in z (there a pair's heights
+  /// may differ by the period) or a frame that is not finite.
+  double skin_limit(const ListFrame& frame) const;
   double skin() const { return skin_; }
+  /// The positions at the last build (where the skin test measures displacements from).
+  const std::vector<Vec3>& reference_positions() const { return ref_pos_; }
 
   size_t rows() const { return offset_.empty() ? 0 : offset_.size() - 1; }
   size_t size() const { return j_.size(); }
@@ -94,6 +115,8 @@ class NeighborList {
   Vec3 shift_table_[27];
   std::vector<Vec3> ref_pos_;
   double skin_ = 0;
+  double r_max_ = 0;         ///< the largest radius at the build (skin_limit)
+  bool z_periodic_ = false;  ///< the box at the build
   double cell_ = 0;
   size_t builds_ = 0;
   std::vector<int32_t> large_;

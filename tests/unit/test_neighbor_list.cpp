@@ -168,3 +168,98 @@ TEST(NeighborList, ATranslationOfEveryParticleNeedsNoRebuildInTheMovingFrame) {
   const Vec3 bad{std::nan(""), 0, 0};
   EXPECT_TRUE(nl.needs_rebuild(g.x, bad)) << "a NaN frame must not hide every move";
 }
+
+// A frame whose velocity varies linearly with height (a sheared flow's profile) may be
+// discounted too, at a price: two particles built dz apart are moved |shear| |dz| apart by it,
+// so each may stray only (skin - |shear| (2 r_max + skin)) / 2 from where it carried them.
+// Carried exactly by such a frame, the gas needs no rebuild; one sphere moved just past that
+// limit trips it and one moved just short does not.  A periodic z would let two heights differ
+// by the period, so there a sheared frame always rebuilds.
+TEST(NeighborList, ASheardFrameCountsOnlyTheMotionOffItsProfile) {
+  Gas g = gas(17, 1500);
+  NeighborListParams p;
+  p.skin = 0.1;
+  NeighborList nl;
+  nl.build(g.box, g.x, g.r, g.fixed, p);
+  const Vec3 shift{0.3, -0.1, 0.05}, shear{0.01, 0.004, 0};  // over z in [0, 10]: 0.11 of shear
+  const ListFrame frame{shift, shear};
+  std::vector<Vec3> y = g.x;
+  for (Vec3& v : y) v = v + shift + v.z * shear;
+  EXPECT_TRUE(nl.needs_rebuild(y, shift)) << "premise: a uniform frame sees the shear";
+  EXPECT_FALSE(nl.needs_rebuild(y, frame));
+  EXPECT_LT(nl.max_displacement(y, frame), 1e-14);  // rounding of a few ulps of 12
+  const double lim = nl.skin_limit(frame);
+  // r_max = 1.6, the gas's largest sphere: 0.5 (0.1 - 0.01077 * 3.3).
+  EXPECT_NEAR(lim, 0.5 * (0.1 - norm(shear) * 3.3), 1e-15);
+  EXPECT_DOUBLE_EQ(nl.skin_limit(shift), 0.05) << "a uniform frame keeps the whole skin";
+  const Vec3 dir = Vec3{2, -1, 2} / 3.0;
+  std::vector<Vec3> a = y, b = y;
+  a[900] = a[900] + (lim + 1e-4) * dir;
+  b[900] = b[900] + (lim - 1e-4) * dir;
+  EXPECT_TRUE(nl.needs_rebuild(a, frame));
+  EXPECT_FALSE(nl.needs_rebuild(b, frame));
+  EXPECT_NEAR(nl.max_displacement(a, frame), lim + 1e-4, 1e-13);
+  EXPECT_TRUE(nl.needs_rebuild(y, ListFrame{shift, {0, 0, 0.5}})) << "a shear of 0.5 leaves no skin";
+  EXPECT_TRUE(nl.needs_rebuild(y, ListFrame{shift, {std::nan(""), 0, 0}})) << "a NaN shear must not hide moves";
+  Gas h = g;
+  h.box.periodic[2] = true;
+  NeighborList np;
+  np.build(h.box, h.x, h.r, h.fixed, p);
+  EXPECT_TRUE(np.needs_rebuild(h.x, ListFrame{{}, {1e-9, 0, 0}})) << "periodic z: no sheared frame";
+  EXPECT_FALSE(np.needs_rebuild(h.x, ListFrame{}));
+}
+
+// What the sheared frame's limit must guarantee: while the test passes, no pair left out of
+// the list touches.  Each of 40 trials carries the gas by a random sheared frame and moves
+// every sphere by 0.999 of the limit straight at its nearest unlisted partner (where the frame
+// took it), the worst a pair's own moves can do; the test must pass, and the closest unlisted
+// pair (minimum image, brute force) must still be apart.  With the limit skin / 2, as for a
+// uniform frame, pairs that the frame closes touch.
+TEST(NeighborList, NoUnlistedPairTouchesWhileTheShearedFrameTestPasses) {
+  Gas g = gas(19, 1800);
+  NeighborListParams p;
+  p.skin = 0.1;
+  NeighborList nl;
+  nl.build(g.box, g.x, g.r, g.fixed, p);
+  const std::set<std::pair<int32_t, int32_t>> listed = pairs_of(nl);
+  const size_t n = g.x.size();
+  std::vector<std::pair<size_t, size_t>> unlisted;  // pairs within 2 skins of touching
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      if (g.fixed[i] && g.fixed[j]) continue;
+      if (listed.count({static_cast<int32_t>(i), static_cast<int32_t>(j)})) continue;
+      if (norm(g.box.minimum_image(g.x[i] - g.x[j])) < g.r[i] + g.r[j] + 2 * p.skin) unlisted.push_back({i, j});
+    }
+  ASSERT_GT(unlisted.size(), 500u) << "premise: pairs just beyond the skin";
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  double closest = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 40; ++trial) {
+    const Vec3 shift{u(rng), u(rng), 0.2 * u(rng)};
+    const Vec3 shear = 0.012 * Vec3{u(rng), u(rng), 0.2 * u(rng)};
+    const ListFrame frame{shift, shear};
+    const double lim = nl.skin_limit(frame);
+    ASSERT_GT(lim, 0.02);
+    std::vector<Vec3> y = g.x;
+    for (Vec3& v : y) v = v + shift + v.z * shear;
+    // Each sphere's nearest unlisted partner after the frame's move.
+    std::vector<double> gap(n, std::numeric_limits<double>::infinity());
+    std::vector<Vec3> to(n);
+    for (auto [i, j] : unlisted) {
+      const Vec3 d = g.box.minimum_image(y[j] - y[i]);
+      const double s = norm(d) - g.r[i] - g.r[j];
+      if (s < gap[i]) { gap[i] = s; to[i] = d / norm(d); }
+      if (s < gap[j]) { gap[j] = s; to[j] = -d / norm(d); }
+    }
+    for (size_t i = 0; i < n; ++i)
+      if (std::isfinite(gap[i])) y[i] = y[i] + 0.999 * lim * to[i];
+    ASSERT_FALSE(nl.needs_rebuild(y, frame)) << "trial " << trial;
+    for (auto [i, j] : unlisted) {
+      const double s = norm(g.box.minimum_image(y[i] - y[j])) - g.r[i] - g.r[j];
+      closest = std::min(closest, s);
+      EXPECT_GT(s, 0) << "trial " << trial << ": unlisted pair " << i << " " << j << " touches";
+    }
+  }
+  std::printf("closest unlisted pair: %.4f apart (skin %.2f)\n", closest, p.skin);
+  EXPECT_LT(closest, 0.3 * p.skin) << "premise: the trials come near touching";
+}

@@ -349,16 +349,17 @@ TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
   EXPECT_NEAR(residual[1], residual[0], 1e-3);
 }
 
-// The list's skin test runs in a frame moving with the middle of the particles' velocities
-// (Engine::rebuild_at), which a uniform translation cannot fool: a bed pushed to slide at
-// 3 d/t over its fixed base still has every overlapping pair in its list, checked against all
+// The list's skin test runs in a frame that follows the particles' velocity profile, sheared
+// with height (Engine::fit_list_frame), which neither a uniform translation nor a shear can
+// fool: a bed pushed to slide at 3 d/t over its fixed base (both in one: a shear across the
+// base and a slide above it) still has every overlapping pair in its list, checked against all
 // pairs by brute force after every three tiles (pairs within 1e-9 of touching are left out:
 // rounding may put them on either side), and every 20th check after a recorded step.  One
 // thread and two, in tiles of 8 steps and untiled; with two threads in tiles, the split at the
 // ends of its range in turn and the next tile started at every wait, so that both tile
 // parities and the positions done ahead are tested.  The lab frame's test, for comparison,
-// must build the list clearly more often (measured: 71 against 34 builds in tiles, 48 against
-// 28 untiled).  With the tiles' skin tests switched off the brute-force check fails after 175
+// must build the list clearly more often (measured: 71 against 30 builds in tiles, 48 against
+// 26 untiled; a uniform frame built 34 and 28).  With the tiles' skin tests switched off the brute-force check fails after 175
 // steps, so it does see a stale list.
 TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
   const Scene s = column(3);
