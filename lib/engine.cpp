@@ -274,43 +274,62 @@ void apply_order(std::vector<T>& a, const std::vector<int32_t>& order, std::vect
 }  // namespace
 
 void Engine::fit_list_frame() {
-  // The skin test's frame follows the flow's velocity profile: a velocity u + z du/dz, du/dz
-  // the least-squares slope of each velocity component on height (the fixed base's zeros
+  // The skin test's frame follows the flow's velocity profile: a velocity u + z G, G the
+  // least-squares slope of each velocity component on height (the fixed base's zeros
   // included), u the middle of what is left, so the largest speed relative to the frame is as
   // small as that slope allows.  In the chute that speed falls from 3.5 in the lab frame (1.9
   // relative to a uniform frame) to ~1.0, for a shear of ~0.09 that costs the skin only
-  // |du/dz| tau (2 r_max + skin) (NeighborList::needs_rebuild).  It is a pure function of the
+  // |G| tau (2 r_max + skin) (NeighborList::needs_rebuild).  The sheared frame is taken only
+  // if the skin lasts longer in it at the build's speeds, 2 |v - u - z G|_max + |G| (2 r_max +
+  // skin) against 2 |v - u0|_max for the best uniform frame u0: a few large spheres in a
+  // strongly sheared flow may make the uniform one better.  It is a pure function of the
   // state, summed in the sorted order, so a resumed run, which builds at the same step from
   // the same state, tests in the same frame.
   list_u_ = list_g_ = Vec3{};
   if (!p_.moving_list_frame || n_ == 0) return;
-  if (p_.sheared_list_frame && !box_.periodic[2] && n_ > 1) {
-    double zm = 0;
-    Vec3 vm{};
-    for (size_t i = 0; i < n_; ++i) {
-      zm += x_[i].z;
-      vm = vm + v_[i];
-    }
-    zm /= static_cast<double>(n_);
-    vm = vm / static_cast<double>(n_);
-    double szz = 0;
-    Vec3 szv{};
-    for (size_t i = 0; i < n_; ++i) {
-      const double dz = x_[i].z - zm;
-      szz += dz * dz;
-      szv = szv + dz * (v_[i] - vm);
-    }
-    if (szz > 0) list_g_ = szv / szz;
-  }
-  Vec3 lo = v_[0] - x_[0].z * list_g_, hi = lo;
-  for (size_t i = 1; i < n_; ++i) {
-    const Vec3 r = v_[i] - x_[i].z * list_g_;
-    lo = {std::min(lo.x, r.x), std::min(lo.y, r.y), std::min(lo.z, r.z)};
-    hi = {std::max(hi.x, r.x), std::max(hi.y, r.y), std::max(hi.z, r.z)};
-  }
-  list_u_ = 0.5 * (lo + hi);
   const auto finite = [](const Vec3& a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); };
-  if (!finite(list_u_) || !finite(list_g_)) list_u_ = list_g_ = Vec3{};
+  // The middle of v - z g, and the largest speed relative to the frame it makes.
+  const auto centre = [&](const Vec3& g, Vec3& u) {
+    Vec3 lo = v_[0] - x_[0].z * g, hi = lo;
+    for (size_t i = 1; i < n_; ++i) {
+      const Vec3 r = v_[i] - x_[i].z * g;
+      lo = {std::min(lo.x, r.x), std::min(lo.y, r.y), std::min(lo.z, r.z)};
+      hi = {std::max(hi.x, r.x), std::max(hi.y, r.y), std::max(hi.z, r.z)};
+    }
+    u = 0.5 * (lo + hi);
+    double m2 = 0;
+    for (size_t i = 0; i < n_; ++i) m2 = std::max(m2, norm2(v_[i] - x_[i].z * g - u));
+    return std::sqrt(m2);
+  };
+  Vec3 u0;
+  const double rate0 = 2 * centre(Vec3{}, u0);
+  if (!finite(u0) || !std::isfinite(rate0)) return;
+  list_u_ = u0;
+  if (!p_.sheared_list_frame || box_.periodic[2] || n_ < 2) return;
+  double zm = 0, rmax = 0;
+  Vec3 vm{};
+  for (size_t i = 0; i < n_; ++i) {
+    zm += x_[i].z;
+    vm = vm + v_[i];
+    rmax = std::max(rmax, radius_[i]);
+  }
+  zm /= static_cast<double>(n_);
+  vm = vm / static_cast<double>(n_);
+  double szz = 0;
+  Vec3 szv{};
+  for (size_t i = 0; i < n_; ++i) {
+    const double dz = x_[i].z - zm;
+    szz += dz * dz;
+    szv = szv + dz * (v_[i] - vm);
+  }
+  if (!(szz > 0)) return;
+  const Vec3 g = szv / szz;
+  Vec3 u;
+  const double rate = 2 * centre(g, u) + norm(g) * (2 * rmax + p_.neighbor.skin);
+  if (finite(g) && finite(u) && rate < rate0) {
+    list_u_ = u;
+    list_g_ = g;
+  }
 }
 
 void Engine::sort_spatially(std::vector<int32_t>& old_to_new) {
@@ -1547,7 +1566,7 @@ double Engine::wait_filling(const std::atomic<int>& a, int t, int tid, int64_t d
   if (a.load(std::memory_order_acquire) > t) return 0;
   const double t0 = omp_get_wtime(), filled = f.busy;
   for (int spins = 0; a.load(std::memory_order_acquire) <= t; ++spins) {
-    if (can_fill()) {
+    if (p_.fill_ahead == 1 && can_fill()) {
       fill_one();
       continue;
     }
@@ -1573,9 +1592,11 @@ double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* w
   // with the kick that needs them.  They are done as soon as both slabs have drifted, if
   // thread 1 is there, else at the end of the position: so each thread may run up to a
   // position ahead of the other, not in lock step.  Slab top - 1 receives the pairs of slab
-  // top - 2 first either way, so the sums do not depend on which.  (fill_ahead 2 and 3, for
-  // tests, always wait at the end, and so fill there at every position.)
+  // top - 2 first either way, so the sums do not depend on which.  (For tests, whatever the
+  // timing: fill_ahead 2 always waits at the end, fill_ahead 3 always as soon as both slabs
+  // have drifted.)
   const int64_t te = p + 1 - static_cast<int64_t>(top);
+  double waited = 0;
   bool edge = !(shared && te >= 0 && te < levels);  // nothing to do, or done
   const auto edge_pairs = [&] {
     tile_pairs(0, top - 1, static_cast<int>(te), par);
@@ -1592,9 +1613,15 @@ double Engine::up_position(int64_t p, int levels, size_t top, int par, WaitAt* w
       if (!(shared && s + 1 == top)) tile_pairs(0, s, t, par);  // the edge slab's: done apart
       tile_kick(0, s, t, t == levels - 1, par);
     }
-    if (!edge && t == te && p_.fill_ahead < 2 && iface_d_.load(std::memory_order_acquire) > t) edge_pairs();
+    if (!edge && t == te) {
+      if (p_.fill_ahead == 3) {
+        waited += wait->wait(iface_d_, static_cast<int>(te), p);
+        edge_pairs();
+      } else if (p_.fill_ahead < 2 && iface_d_.load(std::memory_order_acquire) > t) {
+        edge_pairs();
+      }
+    }
   }
-  double waited = 0;
   if (!edge) {
     waited += wait->wait(iface_d_, static_cast<int>(te), p);
     edge_pairs();

@@ -40,14 +40,15 @@ struct EngineParams {
   /// turn, tile by tile (for tests).  The results do not depend on the split.
   double thread1_speed = 0;
   /// Two threads in tiles: 1 to let a thread that waits at the boundary start the next tile's
-  /// far slabs meanwhile; 2 to start as many of them as allowed at every wait, 3 one step of
-  /// them at every wait, both waiting at every meeting (for tests); 0 never.  The results do
-  /// not depend on it.
+  /// far slabs meanwhile; 0 never.  For tests, so that what is done does not depend on the
+  /// timing: 2 to do as many of them as allowed at every wait, with thread 0 waiting for the
+  /// pairs at the boundary at the end of each position; 3 one slab step of them at every wait,
+  /// thread 0 waiting for those pairs as early as it can.  The results do not depend on it.
   int fill_ahead = 1;
-  /// The list's skin test in a frame moving with the middle of the particles' velocities at
-  /// the last build (any uniform translation leaves pair separations alone; in a chute it
-  /// halves the builds); false: in the lab frame, for comparisons.  Results depend on it
-  /// through the moments of the builds.
+  /// The list's skin test in a frame that moves with the particles' velocities at the last
+  /// build (any uniform translation leaves pair separations alone, and a shear costs little
+  /// of the skin: in a chute a quarter of the lab frame's builds); false: in the lab frame,
+  /// for comparisons.  Results depend on it through the moments of the builds.
   bool moving_list_frame = true;
   /// With moving_list_frame: the frame's velocity also varies linearly with height, fitted to
   /// the flow's profile at each build (a chute's shear); false: a uniform velocity only.
@@ -85,12 +86,15 @@ class Engine {
   }
   /// The row slabs of the time tiles (slab s: rows [slabs()[s], slabs()[s+1]), internal order).
   const std::vector<size_t>& slabs() const { return slab_; }
+  /// The skin test frame's shear at the last build: the rate at which its velocity grows with
+  /// height (0 for a uniform frame, the lab frame, or a box periodic in z; fit_list_frame).
+  Vec3 list_shear() const { return list_g_; }
   /// Two threads in tiles: the first slab of thread 1's share.
   size_t tile_split() const { return tile_split_; }
   /// Two threads in tiles: the first and last slab the split may be (the range follows the
   /// slabs' estimated costs, so that results do not depend on the threads' speeds).
   std::pair<size_t, size_t> split_range() const { return {split_lo_, split_hi_}; }
-  /// Tiles at whose end a particle was found beyond half the skin (the look-ahead of the
+  /// Tiles at whose end a particle was found beyond the skin test's limit (the look-ahead of the
   /// tile's list check fell short); the list is rebuilt before the next tile, or (two threads)
   /// the one after it if the next was already cleared to run on this list.  Expected 0.
   size_t late_rebuilds() const { return late_trips_; }

@@ -4,7 +4,11 @@
 source "$(dirname "$0")/lib.sh"
 $BIN/dem-run --scenario chute --lx 8 --ly 7 --lz 14 --height 6 --theta 24 --tc 0.02 --seed 3 \
   --t-end 100 --frame-interval 1 -q -o "$TMP/chute.h5" || not_ok "chute run"
-$BIN/cg-fields "$TMP/chute.h5" --species 0 --t-min 30 -q -o "$TMP/z.h5" || not_ok "cg-fields"
+# Kernel width 0.5 d (cut off at 1.5 d): at the window's lowest point, z = 2.5, the default
+# 1 d (cut off at 3 d) reaches below the base, where the bulk's stress ends in boundary forces,
+# and biased sigma_zz there low by ~5 % against ~2 % at z = 3.5 (measured in five runs with
+# different list-build moments, 2026-12-17); at 0.5 d the profile of the ratio is flat.
+$BIN/cg-fields "$TMP/chute.h5" --species 0 --t-min 30 --w 0.5 -q -o "$TMP/z.h5" || not_ok "cg-fields"
 check "steady chute: sigma_xz/sigma_zz = tan(theta) and sigma_zz = weight above, in the bulk" $PY - "$TMP/z.h5" <<'PY'
 import sys, math, h5py, numpy as np
 f = h5py.File(sys.argv[1], 'r')

@@ -175,7 +175,7 @@ TEST(NeighborList, ATranslationOfEveryParticleNeedsNoRebuildInTheMovingFrame) {
 // Carried exactly by such a frame, the gas needs no rebuild; one sphere moved just past that
 // limit trips it and one moved just short does not.  A periodic z would let two heights differ
 // by the period, so there a sheared frame always rebuilds.
-TEST(NeighborList, ASheardFrameCountsOnlyTheMotionOffItsProfile) {
+TEST(NeighborList, AShearedFrameCountsOnlyTheMotionOffItsProfile) {
   Gas g = gas(17, 1500);
   NeighborListParams p;
   p.skin = 0.1;
@@ -210,11 +210,12 @@ TEST(NeighborList, ASheardFrameCountsOnlyTheMotionOffItsProfile) {
 }
 
 // What the sheared frame's limit must guarantee: while the test passes, no pair left out of
-// the list touches.  Each of 40 trials carries the gas by a random sheared frame and moves
-// every sphere by 0.999 of the limit straight at its nearest unlisted partner (where the frame
-// took it), the worst a pair's own moves can do; the test must pass, and the closest unlisted
-// pair (minimum image, brute force) must still be apart.  With the limit skin / 2, as for a
-// uniform frame, pairs that the frame closes touch.
+// the list touches.  Each of 40 trials carries the gas by a random sheared frame that also
+// squeezes it in height (a vertical pair built dz apart then closes by the most the frame can
+// close it, |shear| dz) and moves every sphere by 0.999 of the limit straight at its nearest
+// unlisted partner (where the frame took it), the worst a pair's own moves can do.  The test
+// must pass, and the closest unlisted pair (minimum image, brute force) must still be apart.
+// The control: moved by 0.999 of skin / 2 instead, the uniform frame's limit, some touch.
 TEST(NeighborList, NoUnlistedPairTouchesWhileTheShearedFrameTestPasses) {
   Gas g = gas(19, 1800);
   NeighborListParams p;
@@ -231,35 +232,41 @@ TEST(NeighborList, NoUnlistedPairTouchesWhileTheShearedFrameTestPasses) {
       if (norm(g.box.minimum_image(g.x[i] - g.x[j])) < g.r[i] + g.r[j] + 2 * p.skin) unlisted.push_back({i, j});
     }
   ASSERT_GT(unlisted.size(), 500u) << "premise: pairs just beyond the skin";
-  std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> u(-1, 1);
-  double closest = std::numeric_limits<double>::infinity();
-  for (int trial = 0; trial < 40; ++trial) {
-    const Vec3 shift{u(rng), u(rng), 0.2 * u(rng)};
-    const Vec3 shear = 0.012 * Vec3{u(rng), u(rng), 0.2 * u(rng)};
-    const ListFrame frame{shift, shear};
-    const double lim = nl.skin_limit(frame);
-    ASSERT_GT(lim, 0.02);
-    std::vector<Vec3> y = g.x;
-    for (Vec3& v : y) v = v + shift + v.z * shear;
-    // Each sphere's nearest unlisted partner after the frame's move.
-    std::vector<double> gap(n, std::numeric_limits<double>::infinity());
-    std::vector<Vec3> to(n);
-    for (auto [i, j] : unlisted) {
-      const Vec3 d = g.box.minimum_image(y[j] - y[i]);
-      const double s = norm(d) - g.r[i] - g.r[j];
-      if (s < gap[i]) { gap[i] = s; to[i] = d / norm(d); }
-      if (s < gap[j]) { gap[j] = s; to[j] = -d / norm(d); }
+  // The closest unlisted pair over the trials, each sphere moved by `reach(frame)`.
+  const auto closest = [&](auto reach) {
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(-1, 1);
+    double c = std::numeric_limits<double>::infinity();
+    for (int trial = 0; trial < 40; ++trial) {
+      const Vec3 shift{u(rng), u(rng), 0.2 * u(rng)};
+      const Vec3 shear = 0.01 * Vec3{u(rng), u(rng), -std::fabs(u(rng))};
+      const ListFrame frame{shift, shear};
+      const double lim = nl.skin_limit(frame);
+      EXPECT_GT(lim, 0.01) << "premise: a frame that leaves some skin";
+      std::vector<Vec3> y = g.x;
+      for (Vec3& v : y) v = v + shift + v.z * shear;
+      // Each sphere's nearest unlisted partner after the frame's move.
+      std::vector<double> gap(n, std::numeric_limits<double>::infinity());
+      std::vector<Vec3> to(n);
+      for (auto [i, j] : unlisted) {
+        const Vec3 d = g.box.minimum_image(y[j] - y[i]);
+        const double s = norm(d) - g.r[i] - g.r[j];
+        if (s < gap[i]) { gap[i] = s; to[i] = d / norm(d); }
+        if (s < gap[j]) { gap[j] = s; to[j] = -d / norm(d); }
+      }
+      const double e = 0.999 * reach(frame);
+      for (size_t i = 0; i < n; ++i)
+        if (std::isfinite(gap[i])) y[i] = y[i] + e * to[i];
+      EXPECT_EQ(nl.needs_rebuild(y, frame), e >= lim) << "trial " << trial;
+      for (auto [i, j] : unlisted) c = std::min(c, norm(g.box.minimum_image(y[i] - y[j])) - g.r[i] - g.r[j]);
     }
-    for (size_t i = 0; i < n; ++i)
-      if (std::isfinite(gap[i])) y[i] = y[i] + 0.999 * lim * to[i];
-    ASSERT_FALSE(nl.needs_rebuild(y, frame)) << "trial " << trial;
-    for (auto [i, j] : unlisted) {
-      const double s = norm(g.box.minimum_image(y[i] - y[j])) - g.r[i] - g.r[j];
-      closest = std::min(closest, s);
-      EXPECT_GT(s, 0) << "trial " << trial << ": unlisted pair " << i << " " << j << " touches";
-    }
-  }
-  std::printf("closest unlisted pair: %.4f apart (skin %.2f)\n", closest, p.skin);
-  EXPECT_LT(closest, 0.3 * p.skin) << "premise: the trials come near touching";
+    return c;
+  };
+  const double within = closest([&](const ListFrame& f) { return nl.skin_limit(f); });
+  const double beyond = closest([&](const ListFrame&) { return 0.5 * p.skin; });
+  std::printf("closest unlisted pair: %.4f apart within the limit, %.4f at skin / 2 (skin %.2f)\n", within,
+              beyond, p.skin);
+  EXPECT_GT(within, 0) << "an unlisted pair touches while the test passes";
+  EXPECT_LT(within, 0.3 * p.skin) << "premise: the trials come near touching";
+  EXPECT_LT(beyond, 0) << "control: the uniform frame's limit should not hold in a sheared frame";
 }

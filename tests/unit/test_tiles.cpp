@@ -265,7 +265,8 @@ TEST(Tiles, TwoThreadsRecordedStepsLeaveTheTrajectoryUnchanged) {
 // are the thread's whatever the split, so the results are those of waiting idle, to the bit.
 // Mode 2 fills at every wait as far as allowed, whatever the timing, so this test does not
 // depend on which thread happened to wait; mode 3 fills one step at every wait, so that tiles
-// begin part way into a position the last one started.
+// begin part way into a position the last one started, and thread 0 sums the pairs at the
+// boundary as early as it can (modes 0-2 at the end of each position when thread 1 is late).
 TEST(Tiles, TwoThreadsStartingTheNextTileWhileWaitingGiveTheSameBits) {
   Scene s = column(3, 6, 6, 30);  // deeper: slabs outside the split range on both sides
   const Frame deep = settled(s);
@@ -290,8 +291,8 @@ TEST(Tiles, TwoThreadsStartingTheNextTileWhileWaitingGiveTheSameBits) {
   EXPECT_GT(runs[2]->filled_positions(1), 100u) << "thread 1 should have started next tiles";
   std::printf("mode 3: tiles begun part way into a position: %zu, %zu\n", runs[4]->tiles_begun_midway(0),
               runs[4]->tiles_begun_midway(1));
-  // Thread 0 may fill only the next tile's positions 0 and 1 here (3 steps, below the split
-  // range's 3 - 2), which its 8 waits of a tile always finish; thread 1 has room to stop midway.
+  // Thread 0's far slabs here are few (the next tile's positions up to split_lo - 2 = 1, three
+  // slab steps), and it finishes them; thread 1's reach further, so its tiles begin midway.
   EXPECT_GT(runs[4]->tiles_begun_midway(1), 20u) << "thread 1 should have begun tiles part way";
   for (size_t k = 1; k < runs.size(); ++k) {
     SCOPED_TRACE("fill mode " + std::to_string(k));
@@ -356,10 +357,11 @@ TEST(Tiles, TheEnergyBudgetClosesAsInTheStepLoop) {
 // pairs by brute force after every three tiles (pairs within 1e-9 of touching are left out:
 // rounding may put them on either side), and every 20th check after a recorded step.  One
 // thread and two, in tiles of 8 steps and untiled; with two threads in tiles, the split at the
-// ends of its range in turn and the next tile started at every wait, so that both tile
-// parities and the positions done ahead are tested.  The lab frame's test, for comparison,
-// must build the list clearly more often (measured: 71 against 30 builds in tiles, 48 against
-// 26 untiled; a uniform frame built 34 and 28).  With the tiles' skin tests switched off the brute-force check fails after 175
+// ends of its range in turn and the next tile started at every wait (fill modes 2 and 3), so
+// that both tile parities, the positions done ahead, tiles begun midway and the boundary's
+// pairs summed early and late are tested.  The lab frame's test, for comparison, must build
+// the list clearly more often, and a uniform frame more often than the sheared one (measured:
+// 71 and 34 against 30 builds in tiles, 48 against 25 untiled).  With the tiles' skin tests switched off the brute-force check fails after 175
 // steps, so it does see a stale list.
 TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
   const Scene s = column(3);
@@ -368,19 +370,21 @@ TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
   for (size_t i = 0; i < start.velocity.size(); ++i)
     if (!pt.fixed[i]) start.velocity[i].x += 3;
   const Box& box = s.st.setup.box;
-  struct Case { int threads, tiles; bool moving; };
-  const Case cases[] = {{1, 8, true}, {1, 8, false}, {1, 1, true}, {1, 1, false}, {2, 8, true}, {2, 1, true}};
-  size_t builds[6];
-  for (size_t c = 0; c < 6; ++c) {
+  struct Case { int threads, tiles; bool moving, sheared; int fill; };
+  const Case cases[] = {{1, 8, true, true, 1},  {1, 8, false, false, 1}, {1, 1, true, true, 1}, {1, 1, false, false, 1},
+                        {2, 8, true, true, 2},  {2, 1, true, true, 1},   {1, 8, true, false, 1}, {2, 8, true, true, 3}};
+  const size_t nc = sizeof(cases) / sizeof(cases[0]);
+  size_t builds[nc];
+  for (size_t c = 0; c < nc; ++c) {
     const Case& k = cases[c];
-    SCOPED_TRACE(std::to_string(k.threads) + " threads, tiles of " + std::to_string(k.tiles) +
-                 (k.moving ? ", moving frame" : ", lab frame"));
+    const char* frame = !k.moving ? "lab" : k.sheared ? "sheared" : "uniform";
+    SCOPED_TRACE(std::to_string(k.threads) + " threads, tiles of " + std::to_string(k.tiles) + ", " + frame +
+                 " frame, fill mode " + std::to_string(k.fill));
     EngineParams p = params(k.threads, k.tiles, 0.1);
     p.moving_list_frame = k.moving;
-    if (k.threads == 2 && k.tiles > 1) {
-      p.thread1_speed = -1;
-      p.fill_ahead = 2;
-    }
+    p.sheared_list_frame = k.sheared;
+    p.fill_ahead = k.fill;
+    if (k.threads == 2 && k.tiles > 1) p.thread1_speed = -1;
     Engine e(s.st, start, p);
     const size_t b0 = e.neighbors().builds();
     size_t checked = 0, touching = 0;
@@ -401,15 +405,20 @@ TEST(Tiles, ABedSlidingOverItsBaseKeepsEveryTouchingPairInItsList) {
     }
     builds[c] = e.neighbors().builds() - b0;
     std::printf("%d thread(s), tiles of %d, %s frame: %zu list builds in 2000 steps, %.1f touching pairs per check\n",
-                k.threads, k.tiles, k.moving ? "moving" : "lab", builds[c],
+                k.threads, k.tiles, frame, builds[c],
                 static_cast<double>(touching) / static_cast<double>(checked));
     EXPECT_GT(touching, 500 * checked) << "premise: a bed in contact";
-    if (k.tiles > 1) EXPECT_GT(e.tiles_run(), 200u);
-    if (k.threads == 2 && k.tiles > 1) EXPECT_GT(e.filled_positions(0) + e.filled_positions(1), 100u);
+    if (k.tiles > 1) {
+      EXPECT_GT(e.tiles_run(), 200u);
+    }
+    if (k.threads == 2 && k.tiles > 1) {
+      EXPECT_GT(e.filled_positions(0) + e.filled_positions(1), 100u);
+    }
     EXPECT_EQ(e.late_rebuilds(), 0u);
   }
   EXPECT_LT(builds[0], 0.7 * builds[1]) << "the moving frame should save builds (tiles)";
   EXPECT_LT(builds[2], 0.7 * builds[3]) << "the moving frame should save builds (untiled)";
+  EXPECT_LT(builds[0], builds[6]) << "the sheared frame should save builds over a uniform one";
 }
 
 // A tile's look-ahead trusts that no particle doubles its speed within the tile.  In a bed at
@@ -443,4 +452,78 @@ TEST(Tiles, ASphereThrownBeyondTheSkinWithinATileCountsAsALateRebuild) {
   e.run(8);
   EXPECT_EQ(e.neighbors().builds(), b0 + 1) << "the next tile should start with a rebuild";
   EXPECT_EQ(e.late_rebuilds(), 1u);
+}
+
+namespace {
+/// Spheres (d = 0.9) on a lattice of spacing 1.3 without gravity, periodic in x and y, each
+/// moving at v_x = 0.1 z: a plain shear flow in which no two ever touch (layers 1.3 apart
+/// slide past each other; spheres in a layer move together), so it stays exactly that.
+Scene shear_lattice(int layers) {
+  Scene s;
+  PairParams p;
+  p.tc = 0.005;
+  p.rc = 0.5;
+  p.mu = 0.5;
+  s.st.materials.add("bulk", kPaperDensity, p);
+  const double a = 1.3;
+  const int n = 6;
+  Box& b = s.st.setup.box;
+  b.lo = {0, 0, 0};
+  b.hi = {n * a, n * a, (layers + 1) * a};
+  b.periodic[0] = b.periodic[1] = true;
+  b.periodic[2] = false;
+  s.st.setup.gravity = {0, 0, 0};
+  s.st.setup.dt = 1e-4;
+  for (int iz = 0; iz < layers; ++iz)
+    for (int ix = 0; ix < n; ++ix)
+      for (int iy = 0; iy < n; ++iy) {
+        const Vec3 x{(ix + 0.5) * a, (iy + 0.5) * a, (iz + 0.5) * a};
+        s.add(0.45, x, {0.1 * x.z, 0, 0}, false);
+      }
+  return s;
+}
+}  // namespace
+
+// The list's frame follows a shear profile (Engine::fit_list_frame).  In the shear flow of
+// eight layers (v_x = 0.1 z, z from 0.65 to 9.75) it fits the shear exactly, so no sphere
+// strays from it and the list lasts until the shear alone has used the skin (0.1):
+// |G| tau (2 r_max + skin) = 0.1 tau (0.9 + 0.1) = 0.1 at tau = 1, one build per 10 000 steps.
+// A uniform frame lasts while 0.455 tau (half the speed range) plus the tile's look-ahead
+// (8 steps at twice that speed) stays below skin / 2, tau = 0.108: a build per 1083 steps; the
+// lab frame's fastest sphere (0.975) a build per 503 steps.  Over 20 000 steps that is 2, 18 and
+// 39 builds (allowing one either way for where the builds fall in the tiles).  In a film of two
+// layers the shear's cost, |G| (2 r_max + skin), outweighs the speed it saves unless the skin
+// is small: with skin 0.5 the uniform frame (2 x 0.065 = 0.13 against 0.14) serves longer, with
+// 0.3 the sheared one (0.12).
+TEST(Tiles, TheListsFrameFollowsAShearFlowsProfile) {
+  const Scene s = shear_lattice(8);
+  size_t builds[3];
+  for (int k = 0; k < 3; ++k) {
+    EngineParams p = params(1, 8, 0.1);
+    p.moving_list_frame = k < 2;
+    p.sheared_list_frame = k == 0;
+    Engine e(s.st, s.f, p);
+    const size_t b0 = e.neighbors().builds();
+    if (k == 0) {
+      EXPECT_NEAR(e.list_shear().x, 0.1, 1e-12);
+      EXPECT_NEAR(e.list_shear().y, 0, 1e-12);
+      EXPECT_NEAR(e.list_shear().z, 0, 1e-12);
+    } else {
+      EXPECT_EQ(e.list_shear(), Vec3{});
+    }
+    e.run(20000);
+    builds[k] = e.neighbors().builds() - b0;
+    EXPECT_EQ(e.contacts_per_particle(), 0) << "premise: no sphere ever touches another";
+    EXPECT_EQ(e.late_rebuilds(), 0u);
+  }
+  std::printf("builds in 20 000 steps: %zu sheared, %zu uniform, %zu lab frame\n", builds[0], builds[1], builds[2]);
+  EXPECT_GE(builds[0], 1u);
+  EXPECT_LE(builds[0], 3u);
+  EXPECT_GE(builds[1], 17u);
+  EXPECT_LE(builds[1], 19u);
+  EXPECT_GE(builds[2], 38u);
+  EXPECT_LE(builds[2], 40u);
+  const Scene film = shear_lattice(2);
+  EXPECT_EQ(Engine(film.st, film.f, params(1, 8, 0.5)).list_shear(), Vec3{}) << "the uniform frame serves longer";
+  EXPECT_NEAR(Engine(film.st, film.f, params(1, 8, 0.3)).list_shear().x, 0.1, 1e-12) << "the sheared one serves longer";
 }

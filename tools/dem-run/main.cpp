@@ -240,18 +240,18 @@ int main(int argc, char** argv) {
       getrusage(RUSAGE_SELF, &ru);
       const double steps = static_cast<double>(engine.step() - first);
       std::fprintf(stderr, "dem-run: timing threads=%d steps=%.0f moving=%zu loop_s=%.4f particle_steps_per_s=%.6g contacts_per_particle=%.4f peak_rss_mb=%.1f "
-                   "tile_steps=%d tiles=%zu slabs=%zu sweep=%s split=%zu range=%zu-%zu boundary_wait_s=%.3f,%.3f filled=%zu,%zu list_builds=%zu late_rebuilds=%zu\n",
+                   "tile_steps=%d tiles=%zu slabs=%zu sweep=%s split=%zu range=%zu-%zu boundary_wait_s=%.3f,%.3f filled=%zu,%zu list_builds=%zu list_shear=%.3g late_rebuilds=%zu\n",
                    ep.threads, steps, moving, loop_s, steps * static_cast<double>(moving) / loop_s, engine.contacts_per_particle(),
                    static_cast<double>(ru.ru_maxrss) / 1024.0, ep.tile_steps, engine.tiles_run(),
                    engine.slabs().empty() ? size_t{0} : engine.slabs().size() - 1,
                    engine.sweeps_folded_x() ? "x-folded" : "z", engine.tile_split(), engine.split_range().first,
                    engine.split_range().second, engine.boundary_wait(0), engine.boundary_wait(1),
                    engine.filled_positions(0), engine.filled_positions(1),
-                   engine.neighbors().builds(), engine.late_rebuilds());
+                   engine.neighbors().builds(), norm(engine.list_shear()), engine.late_rebuilds());
     }
     if (engine.late_rebuilds() > 0)
       std::fprintf(stderr,
-                   "dem-run: warning: %zu time tiles found a particle beyond half the skin (their look-ahead fell short; "
+                   "dem-run: warning: %zu time tiles found a particle beyond the skin test's limit (their look-ahead fell short; "
                    "the list was rebuilt after each); --tile-steps 1 or a larger --skin rules out missed contacts\n",
                    engine.late_rebuilds());
     // The steady-state marker: see steady_time() (scenario.hpp) for the rule.
