@@ -21,13 +21,18 @@ for k in 1 2 3; do
   if [ -f "$TMP/cut.h5" ]; then ok "kill $k came after the end (nothing to resume)"; continue; fi
   [ -f "$TMP/cut.h5.partial" ] || { not_ok "killed run $k left no partial file"; continue; }
   [ ! -f "$TMP/cut.h5" ] && ok "killed run $k left no finished-looking output"
+  # The file as the kill left it, described if its resume fails (seen once, "cannot flush":
+  # docs/schema.md), so that the log says what state HDF5 found.
+  cp "$TMP/cut.h5.partial" "$TMP/killed.h5"
+  describe() { echo "#   the killed file: $(stat -c %s "$TMP/killed.h5") bytes"; h5stat -F "$TMP/killed.h5" 2>&1 | head -8 | sed 's/^/#   /'
+               h5ls -r "$TMP/killed.h5" 2>&1 | grep -E "time|contacts/i " | sed 's/^/#   /'; }
   if [ $k -eq 3 ]; then
     # Named by the file the kill left (pipelines/dem.sh did so): the same run, finished under
     # its own name, not under RUN.h5.partial.
-    $DR --resume "$TMP/cut.h5.partial" -q || not_ok "resume $k by its partial file"
+    $DR --resume "$TMP/cut.h5.partial" -q || { not_ok "resume $k by its partial file"; describe; }
     check "resume by the partial file's name finishes RUN.h5" test -f "$TMP/cut.h5" -a ! -e "$TMP/cut.h5.partial"
   else
-    $DR --resume "$TMP/cut.h5" -q || not_ok "resume $k"
+    $DR --resume "$TMP/cut.h5" -q || { not_ok "resume $k"; describe; }
   fi
   check "resume after SIGKILL $k is bitwise identical" same_frames "$TMP/full.h5" "$TMP/cut.h5"
 done
