@@ -27,16 +27,21 @@ struct Scene {
   }
 };
 
-/// A bed periodic in x and y on a fixed base: a jittered lattice of bulk spheres (d = 0.9 to
-/// 1.1), nx x ny x nz sites, falling under gravity, with one sphere of d = 3 among them (its
-/// row holds partners below it).  The default is a column deep enough for ~15 slabs.
-Scene column(unsigned seed, int nx = 6, int ny = 6, int nz = 20) {
-  Scene s;
+/// The bulk material of these scenes (t_c = 0.005, r_c = 0.5, mu = 0.5).
+void add_bulk_material(Scene& s) {
   PairParams p;
   p.tc = 0.005;
   p.rc = 0.5;
   p.mu = 0.5;
   s.st.materials.add("bulk", kPaperDensity, p);
+}
+
+/// A bed periodic in x and y on a fixed base: a jittered lattice of bulk spheres (d = 0.9 to
+/// 1.1), nx x ny x nz sites, falling under gravity, with one sphere of d = 3 among them (its
+/// row holds partners below it).  The default is a column deep enough for ~15 slabs.
+Scene column(unsigned seed, int nx = 6, int ny = 6, int nz = 20) {
+  Scene s;
+  add_bulk_material(s);
   const double a = 1.12;
   Box& b = s.st.setup.box;
   b.lo = {0, 0, 0};
@@ -460,11 +465,7 @@ namespace {
 /// slide past each other; spheres in a layer move together), so it stays exactly that.
 Scene shear_lattice(int layers) {
   Scene s;
-  PairParams p;
-  p.tc = 0.005;
-  p.rc = 0.5;
-  p.mu = 0.5;
-  s.st.materials.add("bulk", kPaperDensity, p);
+  add_bulk_material(s);
   const double a = 1.3;
   const int n = 6;
   Box& b = s.st.setup.box;
