@@ -1391,22 +1391,6 @@ bool Engine::tile_rebuild_due(int levels) {
   return !(std::sqrt(tile_d2_) + ahead < nl_.skin_limit(list_frame(step_ + levels)));
 }
 
-namespace {
-/// Waits until another thread has published a count above t (spinning, then yielding);
-/// returns the seconds waited if it had to wait.
-double wait_above(const std::atomic<int>& a, int t) {
-  if (a.load(std::memory_order_acquire) > t) return 0;
-  const double t0 = omp_get_wtime();
-  for (int spins = 0; a.load(std::memory_order_acquire) <= t; ++spins) {
-#ifdef GS_AVX512_TRANSPOSE
-    _mm_pause();
-#endif
-    if (spins > 4096) std::this_thread::yield();
-  }
-  return omp_get_wtime() - t0;
-}
-}  // namespace
-
 void Engine::run_tiled(int64_t n) {
   const bool two = nthreads_ == 2;
   tile_v2_ = tile_d2_ = -1;  // the state may have changed since the last tile (a resume, a test)
